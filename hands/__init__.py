@@ -1,0 +1,1 @@
+"""multigrasp.hands."""

@@ -1,0 +1,1 @@
+"""multigrasp.models.representation."""
