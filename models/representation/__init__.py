@@ -1,1 +1,13 @@
-"""multigrasp.models.representation."""
+"""multigrasp.models.representation: circular antipodal representation models (DESIGN §5)."""
+
+from .analytic import AnalyticRepresentation
+from .base import DEPTHS, NUM_ANGLES, Representation, grasp_angles, grasp_rotation
+
+__all__ = [
+    "DEPTHS",
+    "NUM_ANGLES",
+    "AnalyticRepresentation",
+    "Representation",
+    "grasp_angles",
+    "grasp_rotation",
+]

@@ -1,0 +1,40 @@
+# All set-up on a fresh machine happens here: `make serve` and `make test` install what they need.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip
+STAMP := $(VENV)/.installed
+
+.PHONY: install serve test test-all bench lint openapi clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	@# Open3D links against libusb; a bare Debian lacks it.
+	@ldconfig -p | grep -q libusb-1.0 || { \
+	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq libusb-1.0-0 libgomp1; \
+	  else echo "install libusb-1.0-0 (apt-get install libusb-1.0-0)"; exit 1; fi; }
+	python3 -m venv $(VENV)
+	$(PIP) install -q --upgrade pip
+	@# The CPU build of torch; a looser requirement would pull a multi-GB CUDA build.
+	$(PIP) install -q torch==2.13.0
+	$(PIP) install -q -e '.[dev,server,client,sim,robots]'
+	touch $(STAMP)
+
+serve: install
+	$(VENV)/bin/multigrasp serve
+
+test: install
+	$(PY) -m pytest -q
+
+test-all: install
+	$(PY) -m pytest -q -m ''
+
+lint: install
+	$(VENV)/bin/ruff check .
+
+bench: install
+	$(PY) bench/plan_latency.py
+	$(PY) bench/collision.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,74 @@
+"""Planning latency per stage vs. cloud size and candidate count.
+
+Scenes are synthetic clutter (sim.scenes) rendered by the overhead D415-like camera at full
+640×480 (~300k points); the 20k and 100k rows are random subsets of the same clouds.
+Usage: python bench/plan_latency.py [--scenes 3] [--repeats 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _results import peak_rss_mb, table, write_section  # noqa: E402
+from multigrasp.service.planner import Planner  # noqa: E402
+from multigrasp.sim.scenes import make_scene  # noqa: E402
+
+STAGES = ["preprocess", "representation", "decision", "candidates", "collision", "nms", "verify"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--scenes", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+    clouds = []
+    for s in range(args.scenes):
+        scene = make_scene(seed=100 + s, num_objects=5)
+        clouds.append(scene.render(np.random.default_rng(s)))
+    planner = Planner()
+    planner.plan(clouds[0].points, seed=0)  # warm-up: imports, thread pools, caches
+    rows = []
+    for n_points in (20_000, 100_000, 300_000):
+        for n_cand in (100, 500, 2000):
+            samples: dict[str, list[float]] = {k: [] for k in STAGES + ["total"]}
+            n_grasps = []
+            for i, sc in enumerate(clouds):
+                rng = np.random.default_rng(i)
+                pts = sc.points
+                if n_points < len(pts):
+                    pts = pts[rng.choice(len(pts), n_points, replace=False)]
+                for r in range(args.repeats):
+                    t0 = time.perf_counter()
+                    res = planner.plan(pts, max_candidates=n_cand, seed=r)
+                    wall = (time.perf_counter() - t0) * 1000
+                    for k in STAGES:
+                        samples[k].append(res.timing_ms.get(k, 0.0))
+                    samples["total"].append(wall)
+                    n_grasps.append(len(res.grasps))
+            med = {k: float(np.median(v)) for k, v in samples.items()}
+            p90 = float(np.percentile(samples["total"], 90))
+            rows.append(
+                [f"{n_points // 1000}k", n_cand]
+                + [med[k] for k in STAGES]
+                + [med["total"], p90, float(np.mean(n_grasps))]
+            )
+            print(rows[-1], flush=True)
+    header = ["points", "candidates"] + [f"{k} ms" for k in STAGES]
+    header += ["total median ms", "total p90 ms", "grasps returned"]
+    body = table(header, rows)
+    body += (
+        f"\n\nMedians over {args.scenes} scenes × {args.repeats} runs (stage medians are "
+        f"per stage, so they need not add up to the total). Peak RSS of the whole "
+        f"benchmark process: {peak_rss_mb():.0f} MiB."
+    )
+    write_section("plan_latency", body)
+
+
+if __name__ == "__main__":
+    main()

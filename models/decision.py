@@ -1,0 +1,242 @@
+"""Decision model: a seed's circular antipodal representation → logits per (angle, depth, type).
+
+DESIGN §7 / the paper's decision model: seven fully connected layers with one skip connection,
+input A×D×2 (scores, widths / max_width), output logits A×D×C for the hand's C grasp types.
+Trained with binary cross-entropy on the one tried cell per trial; every other cell is masked.
+Checkpoints are ``model.safetensors`` + ``model_card.json``; loading never unpickles.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from safetensors import SafetensorError
+from safetensors.torch import load_file, save_file
+from torch import nn
+
+from multigrasp.errors import CheckpointError
+
+WEIGHTS_FILE = "model.safetensors"
+CARD_FILE = "model_card.json"
+_REQUIRED_CARD = ("hand", "num_angles", "num_depths", "num_types", "hidden")
+
+
+class DecisionModel(nn.Module):
+    """Seven linear layers (six hidden of width ``hidden`` + output) with ReLU and one skip.
+
+    The skip adds the first hidden state to the fifth layer's output before its ReLU, so the
+    raw representation features reach the head through a short path.
+
+    Args:
+        num_angles: A.
+        num_depths: D.
+        num_types: C grasp types of the hand.
+        hidden: width of the hidden layers.
+    """
+
+    num_layers = 7
+
+    def __init__(self, num_angles: int, num_depths: int, num_types: int, hidden: int = 256):
+        super().__init__()
+        self.num_angles, self.num_depths, self.num_types = num_angles, num_depths, num_types
+        self.hidden = hidden
+        dims = [num_angles * num_depths * 2] + [hidden] * 6
+        pairs = zip(dims[:-1], dims[1:], strict=True)
+        self.hidden_layers = nn.ModuleList(nn.Linear(i, o) for i, o in pairs)
+        self.head = nn.Linear(hidden, num_angles * num_depths * num_types)
+
+    def forward(self, features: torch.Tensor) -> torch.Tensor:
+        """Logits for every cell.
+
+        Args:
+            features: (B,A,D,2) float32: scores in [0,1], widths / max_width.
+
+        Returns:
+            (B,A,D,C) float32 logits.
+        """
+        b = features.shape[0]
+        h = features.reshape(b, -1)
+        skip = None
+        for i, layer in enumerate(self.hidden_layers):
+            h = layer(h)
+            if i == 4:
+                h = h + skip
+            h = F.relu(h)
+            if i == 0:
+                skip = h
+        return self.head(h).reshape(b, self.num_angles, self.num_depths, self.num_types)
+
+
+def masked_bce(
+    logits: torch.Tensor,
+    angle_idx: torch.Tensor,
+    depth_idx: torch.Tensor,
+    type_idx: torch.Tensor,
+    success: torch.Tensor,
+) -> torch.Tensor:
+    """Binary cross-entropy on the one tried cell per sample; other cells get no gradient.
+
+    Args:
+        logits: (B,A,D,C) float logits.
+        angle_idx, depth_idx, type_idx: (B,) int64 indices of the tried cell.
+        success: (B,) float or bool outcome (1 = the object stayed in the hand).
+
+    Returns:
+        Scalar mean loss over the batch.
+    """
+    rows = torch.arange(logits.shape[0], device=logits.device)
+    tried = logits[rows, angle_idx.long(), depth_idx.long(), type_idx.long()]
+    return F.binary_cross_entropy_with_logits(tried, success.to(tried.dtype))
+
+
+def _card_int(card: dict, key: str, directory: Path) -> int:
+    value = card.get(key)
+    if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
+        raise CheckpointError(f"model card in {directory} has an invalid {key!r}: {value!r}")
+    return value
+
+
+def save_checkpoint(model: DecisionModel, directory: str | Path, card: dict) -> Path:
+    """Write ``model.safetensors`` and ``model_card.json`` into ``directory``.
+
+    Args:
+        model: the trained model.
+        directory: created if missing.
+        card: at least ``hand``; typically training data hash/size, metrics and the command.
+            A, D, C and ``hidden`` are taken from the model; ``created`` is added if absent.
+
+    Returns:
+        The directory path.
+    """
+    if not card.get("hand"):
+        raise ValueError("the model card must name the hand")
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    full = dict(card)
+    full.update(
+        num_angles=model.num_angles,
+        num_depths=model.num_depths,
+        num_types=model.num_types,
+        hidden=model.hidden,
+    )
+    full.setdefault("created", datetime.now(timezone.utc).isoformat(timespec="seconds"))
+    tensors = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
+    save_file(tensors, str(out / WEIGHTS_FILE), metadata={"hand": str(full["hand"])})
+    (out / CARD_FILE).write_text(json.dumps(full, indent=2, sort_keys=True) + "\n")
+    return out
+
+
+def load_checkpoint(
+    directory: str | Path, hand: str, num_angles: int, num_depths: int, num_types: int
+) -> tuple[DecisionModel, dict]:
+    """Load a decision model saved by :func:`save_checkpoint` (safetensors only, no pickle).
+
+    Args:
+        directory: folder holding ``model.safetensors`` and ``model_card.json``.
+        hand: the hand the caller plans for; the card must name the same hand.
+        num_angles, num_depths, num_types: the A, D, C the caller expects.
+
+    Returns:
+        ``(model, card)`` with the model in eval mode.
+
+    Raises:
+        CheckpointError: missing directory or file, unreadable card or weights, another
+            hand, or A/D/C (or weight shape) mismatch.
+    """
+    root = Path(directory)
+    if not root.is_dir():
+        raise CheckpointError(f"checkpoint directory {root} does not exist")
+    card_path, weights_path = root / CARD_FILE, root / WEIGHTS_FILE
+    for path in (card_path, weights_path):
+        if not path.is_file():
+            raise CheckpointError(f"checkpoint {root} has no {path.name}")
+    try:
+        card = json.loads(card_path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise CheckpointError(f"model card {card_path} is unreadable: {exc}") from exc
+    if not isinstance(card, dict) or any(k not in card for k in _REQUIRED_CARD):
+        raise CheckpointError(f"model card {card_path} lacks one of {list(_REQUIRED_CARD)}")
+    if card["hand"] != hand:
+        raise CheckpointError(
+            f"checkpoint {root} was trained for hand {card['hand']!r}, not {hand!r}"
+        )
+    got = tuple(_card_int(card, k, root) for k in ("num_angles", "num_depths", "num_types"))
+    if got != (num_angles, num_depths, num_types):
+        raise CheckpointError(
+            f"checkpoint {root} has A, D, C = {got}, expected {(num_angles, num_depths, num_types)}"
+        )
+    hidden = _card_int(card, "hidden", root)
+    try:
+        state = load_file(str(weights_path))
+    except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
+        raise CheckpointError(f"weights {weights_path} are unreadable: {exc}") from exc
+    model = DecisionModel(num_angles, num_depths, num_types, hidden)
+    expected = model.state_dict()
+    if set(state) != set(expected) or any(state[k].shape != expected[k].shape for k in expected):
+        raise CheckpointError(f"weights {weights_path} do not match the card's architecture")
+    if not all(torch.isfinite(t).all() for t in state.values()):
+        raise CheckpointError(f"weights {weights_path} contain non-finite values")
+    model.load_state_dict(state)
+    model.eval()
+    return model, card
+
+
+class DecisionPolicy:
+    """Numpy-facing inference wrapper around a loaded :class:`DecisionModel`.
+
+    Args:
+        model: the model (put in eval mode).
+        card: its model card.
+        name: shown in responses; defaults to ``decision-<hand>``.
+    """
+
+    def __init__(self, model: DecisionModel, card: dict, name: str | None = None):
+        self.model = model.eval()
+        self.card = card
+        self.name = name or f"decision-{card.get('hand', 'unknown')}"
+
+    @classmethod
+    def load(
+        cls, directory: str | Path, hand: str, num_angles: int, num_depths: int, num_types: int
+    ) -> DecisionPolicy:
+        """:func:`load_checkpoint` wrapped in a policy."""
+        model, card = load_checkpoint(directory, hand, num_angles, num_depths, num_types)
+        return cls(model, card)
+
+    @property
+    def num_types(self) -> int:
+        return self.model.num_types
+
+    def predict(self, features: np.ndarray, batch_size: int = 4096) -> np.ndarray:
+        """Success probabilities for every cell.
+
+        Args:
+            features: (M,A,D,2) float32 representation features.
+            batch_size: seeds per forward pass.
+
+        Returns:
+            (M,A,D,C) float32 probabilities in [0,1].
+        """
+        feats = np.asarray(features, dtype=np.float32)
+        m = self.model
+        if feats.ndim != 4 or feats.shape[1:] != (m.num_angles, m.num_depths, 2):
+            raise ValueError(
+                f"features must be (M,{m.num_angles},{m.num_depths},2), got {feats.shape}"
+            )
+        out = np.empty((feats.shape[0], m.num_angles, m.num_depths, m.num_types), np.float32)
+        with torch.inference_mode():
+            for lo in range(0, feats.shape[0], batch_size):
+                chunk = torch.from_numpy(np.ascontiguousarray(feats[lo : lo + batch_size]))
+                out[lo : lo + batch_size] = torch.sigmoid(m(chunk)).numpy()
+        return out
+
+
+def parameter_count(model: nn.Module) -> int:
+    """Number of trainable parameters."""
+    return int(sum(math.prod(p.shape) for p in model.parameters()))

@@ -1,0 +1,483 @@
+"""Analytic circular antipodal representation: scores and widths from the observed geometry.
+
+No weights, deterministic (DESIGN §5). For each seed, each candidate approach view (the inward
+normal plus ``num_views - 1`` views tilted by ``view_tilt`` around it), each in-plane angle and
+each depth, the parallel closing region is the slab
+
+    x ∈ [x_min, depth],  |z| ≤ finger_half_height          (grasp frame of that angle)
+
+of the seed's neighbourhood. The fingers close along ±y from outside everything in the slab, so
+they reach the slab's two extremes along ±y: these are the contacts, and the minimum width
+centred on the grasp point is ``2·max(e+, e-) + width_margin``. Each contact needs the friction
+coefficient μ = tan(angle between its outward normal and the closing line); the cell scores
+``clip(1.1 - max(μ+, μ-, 0.1), 0, 1)`` (GraspNet's convention) and 0 when infeasible: wider
+than ``max_width``, a side with nothing to close on (extreme closer than ``min_side`` to the
+grasp point), or an extreme that reaches the edge of a truncated neighbour list (the list holds
+the K nearest points; what lies past it is unknown). The inward-normal view is kept unless a
+tilted view's best score beats it by more than 0.05.
+
+Contact normal rule (partial views). An overhead camera sees mostly top faces, so at a
+cross-section's extreme the observed normal often points back at the camera (a top face's edge)
+although the unseen side below it is graspable. For each contact:
+
+1. If the observed normal's component perpendicular to the seed's inward normal (the plane of
+   the cross-section for the un-tilted view) is at least ``in_plane_min`` (the normal is within
+   ~70° of that plane), the observed normal is trusted: μ = tan(angle(n, closing line)),
+   infinite when it faces away from the closing direction. The test uses the seed's normal
+   rather than the tilted view so that tilting cannot make a visible slanted face look like
+   an edge-on top face.
+2. Otherwise μ comes from the outward normal of the cross-section's 2D boundary: the contacts
+   of the same cross-section at the two neighbouring directed angles (θ ± π/A, same depth) are
+   the boundary points next to this one. Projected on the y–z plane, each segment from this
+   contact to a neighbour contact (3 mm to 30 mm long) is a one-sided boundary tangent, and
+   μ = |u·c| / |u·w| for tangent u, closing direction c and its in-plane normal w. The worse of
+   the two sides counts, so a corner (both sides falling away) scores low while a straight edge
+   across the closing line or a round silhouette scores high. With neither side usable the
+   contact gets ``unknown_mu``.
+
+Implementation: one KD-tree query per call (K nearest within the slab's bounding radius on a
+``neighbour_voxel`` subsample of the cloud), then per chunk of seeds dense tensors over
+seeds × views × angles × neighbours; the depth axis comes from sorting each seed's neighbours by
+x once and one segmented max/min (numpy ``reduceat``) over depth buckets, with contact indices
+packed into the reduced integer keys.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+
+from multigrasp.errors import InvalidCloudError
+
+from .base import DEPTHS, Representation, grasp_angles, view_axes
+
+_QSCALE = 1.0e4  # key quantisation of y: 0.1 mm per step
+_QZERO = 2048  # key offset so every quantised y in the neighbourhood radius is positive
+_FAR = 1.0e3  # local x of padding neighbours: beyond every depth bucket
+_NEUTRAL = _QZERO * 1024  # key of y = 0 at sorted position 0
+_NORMAL_VIEW_BONUS = 0.05  # score margin a tilted view needs to replace the inward normal
+_MIN_TANGENT = 0.003  # shortest / longest contact-to-contact segment taken as a boundary tangent
+_MAX_TANGENT = 0.03
+
+
+def voxel_representatives(points: np.ndarray, voxel: float) -> np.ndarray:
+    """One representative point per occupied voxel.
+
+    Real points (not centroids) are kept so that extremes are not pulled inwards and a voxel
+    straddling an edge keeps one face's normal instead of a blend.
+
+    Args:
+        points: (N,3) metres.
+        voxel: voxel edge, metres.
+
+    Returns:
+        (P,) int64 indices into ``points``, sorted, the first point of each voxel.
+    """
+    cells = np.floor(points / voxel).astype(np.int64)
+    cells -= cells.min(axis=0)
+    dims = cells.max(axis=0) + 1
+    keys = (cells[:, 0] * dims[1] + cells[:, 1]) * dims[2] + cells[:, 2]
+    _, first = np.unique(keys, return_index=True)
+    return np.sort(first)
+
+
+def perturbed_views(normals: np.ndarray, num_views: int, tilt: float) -> np.ndarray:
+    """Candidate approach views per seed.
+
+    Args:
+        normals: (M,3) unit outward normals of the seeds.
+        num_views: V ≥ 1; view 0 is the inward normal, views 1..V-1 are tilted by ``tilt``
+            towards evenly spaced directions of the tangent plane.
+        tilt: radians.
+
+    Returns:
+        (M,V,3) float64 unit views (into the object).
+    """
+    v0 = -np.asarray(normals, dtype=np.float64)
+    v0 /= np.linalg.norm(v0, axis=1, keepdims=True)
+    if num_views == 1:
+        return v0[:, None, :]
+    _, t1, t2 = view_axes(v0)
+    phi = 2.0 * np.pi * np.arange(num_views - 1) / (num_views - 1)
+    dirs = np.cos(phi)[None, :, None] * t1[:, None] + np.sin(phi)[None, :, None] * t2[:, None]
+    tilted = np.cos(tilt) * v0[:, None, :] + np.sin(tilt) * dirs
+    return np.concatenate([v0[:, None, :], tilted], axis=1)
+
+
+class AnalyticRepresentation:
+    """Analytic representation model (see the module docstring for the method).
+
+    Args:
+        num_angles: A, in-plane angles θ_a = a·π/A.
+        depths: (D,) depths past the grasp point, metres, increasing.
+        max_width: widest opening, metres; wider cells are infeasible.
+        num_views: V candidate approach views per seed (inward normal + V-1 tilted).
+        view_tilt: tilt of the perturbed views from the inward normal, radians.
+        finger_half_height: half the finger extent along z, metres.
+        x_min: where the closing region starts along the approach, metres (negative = a band
+            above the grasp point, towards the camera).
+        width_margin: added to the enclosing width, metres.
+        min_side: a side whose extreme is closer than this to the grasp point closes on
+            nothing, metres.
+        in_plane_min: minimum in-plane component for an observed normal to be trusted.
+        unknown_mu: friction assumed when neither normal estimate is available.
+        neighbour_voxel: voxel (metres) of the subsample the neighbourhoods are drawn from;
+            None uses every input point (and the caller's tree).
+        max_neighbours: K neighbours per seed (the seed included), at most 1024.
+        chunk_size: seeds per dense block (bounds memory: ~chunk·V·A·K·12 bytes).
+        num_threads: torch intra-op threads during ``represent``; None keeps torch's setting.
+    """
+
+    name = "analytic-v1"
+
+    def __init__(
+        self,
+        num_angles: int = 12,
+        depths: np.ndarray = DEPTHS,
+        max_width: float = 0.10,
+        num_views: int = 5,
+        view_tilt: float = float(np.deg2rad(25.0)),
+        finger_half_height: float = 0.01,
+        x_min: float = -0.01,
+        width_margin: float = 0.004,
+        min_side: float = 0.0025,
+        in_plane_min: float = 0.35,
+        unknown_mu: float = 0.5,
+        neighbour_voxel: float | None = 0.008,
+        max_neighbours: int = 160,
+        chunk_size: int = 64,
+        num_threads: int | None = None,
+    ):
+        depths = np.asarray(depths, dtype=np.float32).reshape(-1)
+        if num_angles < 2 or depths.size < 1 or np.any(np.diff(depths) <= 0):
+            raise ValueError("need num_angles >= 2 and strictly increasing depths")
+        if not 8 <= max_neighbours <= 1024:
+            raise ValueError("max_neighbours must be in [8, 1024]")
+        if x_min >= depths[0]:
+            raise ValueError("x_min must lie before the first depth")
+        self.num_angles = int(num_angles)
+        self.depths = depths
+        self.max_width = float(max_width)
+        self.num_views = int(num_views)
+        self.view_tilt = float(view_tilt)
+        self.finger_half_height = float(finger_half_height)
+        self.x_min = float(x_min)
+        self.width_margin = float(width_margin)
+        self.min_side = float(min_side)
+        self.in_plane_min = float(in_plane_min)
+        self.unknown_mu = float(unknown_mu)
+        self.neighbour_voxel = neighbour_voxel
+        self.max_neighbours = int(max_neighbours)
+        self.chunk_size = int(chunk_size)
+        self.num_threads = num_threads
+        self.angles = grasp_angles(self.num_angles)
+        # Half-width of the slab that still fits: any point beyond it makes the cell too wide.
+        half_reach = 0.5 * (self.max_width - self.width_margin)
+        lead = np.maximum(abs(self.x_min), self.depths.astype(np.float64))
+        # Radius a neighbourhood must cover for the slab at each depth to be known in full.
+        self._needed_radius = np.sqrt(lead**2 + half_reach**2 + self.finger_half_height**2)
+        self.radius = float(self._needed_radius[-1]) + 1e-3
+        self._edge_slack = float(neighbour_voxel or 0.005)
+
+    # ------------------------------------------------------------------ public API
+
+    def represent(
+        self,
+        points: np.ndarray,
+        normals: np.ndarray,
+        seed_index: np.ndarray,
+        tree: cKDTree | None = None,
+    ) -> Representation:
+        """Representation of the seeds of a preprocessed cloud.
+
+        Args:
+            points: (N,3) scene points, cloud frame, metres (5 mm voxel-downsampled).
+            normals: (N,3) unit normals oriented towards the camera (outward).
+            seed_index: (M,) int indices of the grasp points in ``points``.
+            tree: optional ``cKDTree`` over ``points`` (used when ``neighbour_voxel`` is None).
+
+        Returns:
+            A :class:`Representation` with (M,A,D) scores and widths and the best view per seed.
+
+        Raises:
+            InvalidCloudError: malformed, empty or non-finite input, or seed indices out of range.
+        """
+        points, normals, seed_index = self._validate(points, normals, seed_index)
+        m = seed_index.shape[0]
+        a, d = self.num_angles, self.depths.shape[0]
+        seeds = points[seed_index]
+        if m == 0:
+            return self._empty(seeds, seed_index)
+
+        if self.neighbour_voxel:
+            keep = voxel_representatives(points, float(self.neighbour_voxel))
+            cloud, cloud_normals = points[keep], normals[keep]
+            cloud_tree = cKDTree(cloud)
+        else:
+            cloud, cloud_normals = points, normals
+            cloud_tree = tree if tree is not None else cKDTree(points)
+
+        k = self.max_neighbours
+        dist, nbr = cloud_tree.query(
+            seeds, k=k - 1, distance_upper_bound=self.radius, workers=self.num_threads or 1
+        )
+        # A full neighbour list may have left points out: only the K-th distance is known covered.
+        covered_radius = np.where(np.isfinite(dist[:, -1]), dist[:, -1], np.inf)
+        # Half-width along y up to which the slab at each depth is fully inside the covered ball.
+        lead = np.maximum(abs(self.x_min), self.depths.astype(np.float64))
+        safe_sq = covered_radius[:, None] ** 2 - lead[None, :] ** 2 - self.finger_half_height**2
+        safe_half = np.sqrt(np.maximum(safe_sq, 0.0)).astype(np.float32)  # (M,D), inf if complete
+
+        pad = nbr >= cloud.shape[0]
+        nbr = np.where(pad, 0, nbr)
+        rel = cloud[nbr].astype(np.float32) - seeds[:, None, :]
+        nrm = cloud_normals[nbr].astype(np.float32)
+        # Neighbour 0 is the seed itself, exact position and normal.
+        rel = np.concatenate([np.zeros((m, 1, 3), np.float32), rel], axis=1)
+        nrm = np.concatenate([normals[seed_index][:, None, :], nrm], axis=1)
+        pad = np.concatenate([np.zeros((m, 1), bool), pad], axis=1)
+
+        views = perturbed_views(normals[seed_index], self.num_views, self.view_tilt)  # (M,V,3)
+        v = views.shape[1]
+        frames = np.stack(view_axes(views.reshape(-1, 3)), axis=1).reshape(m, v, 3, 3)
+
+        scores = np.empty((m, a, d), np.float32)
+        widths = np.empty((m, a, d), np.float32)
+        best_view = np.empty((m,), np.int64)
+        previous_threads = torch.get_num_threads()
+        if self.num_threads:
+            torch.set_num_threads(self.num_threads)
+        try:
+            with torch.inference_mode():
+                for lo in range(0, m, self.chunk_size):
+                    hi = min(lo + self.chunk_size, m)
+                    s, w = self._chunk(
+                        rel[lo:hi], nrm[lo:hi], pad[lo:hi], frames[lo:hi], safe_half[lo:hi]
+                    )
+                    # Best view by best score, mean score breaking ties; the inward normal
+                    # keeps the seed unless a tilted view is clearly better.
+                    key = s.max(axis=(2, 3)) + 1e-3 * s.mean(axis=(2, 3))  # (Mc,V)
+                    key[:, 0] += _NORMAL_VIEW_BONUS
+                    best = np.argmax(key, axis=1)
+                    rows = np.arange(hi - lo)
+                    scores[lo:hi] = s[rows, best]
+                    widths[lo:hi] = w[rows, best]
+                    best_view[lo:hi] = best
+        finally:
+            if self.num_threads:
+                torch.set_num_threads(previous_threads)
+
+        return Representation(
+            points=seeds.astype(np.float32),
+            views=views[np.arange(m), best_view].astype(np.float32),
+            scores=scores,
+            widths=widths,
+            angles=self.angles.copy(),
+            depths=self.depths.copy(),
+            seed_index=seed_index,
+            max_width=self.max_width,
+        )
+
+    # ------------------------------------------------------------------ internals
+
+    def _validate(
+        self, points: np.ndarray, normals: np.ndarray, seed_index: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        points = np.asarray(points)
+        normals = np.asarray(normals)
+        if points.ndim != 2 or points.shape[1] != 3 or points.shape[0] == 0:
+            raise InvalidCloudError(f"points must be a non-empty (N,3) array, got {points.shape}")
+        if normals.shape != points.shape:
+            raise InvalidCloudError(
+                f"normals must match points {points.shape}, got {normals.shape}"
+            )
+        points = points.astype(np.float32, copy=False)
+        normals = normals.astype(np.float32, copy=False)
+        if not (np.isfinite(points).all() and np.isfinite(normals).all()):
+            raise InvalidCloudError("points and normals must be finite")
+        lengths = np.linalg.norm(normals, axis=1, keepdims=True)
+        if np.any(lengths < 1e-6):
+            raise InvalidCloudError("normals must be non-zero")
+        normals = normals / lengths
+        seed_index = np.asarray(seed_index)
+        if seed_index.ndim != 1 or (seed_index.size and seed_index.dtype.kind not in "iu"):
+            raise InvalidCloudError("seed_index must be a 1-D integer array")
+        seed_index = seed_index.astype(np.int64)
+        if seed_index.size and (seed_index.min() < 0 or seed_index.max() >= points.shape[0]):
+            raise InvalidCloudError("seed_index out of range of points")
+        return points, normals, seed_index
+
+    def _empty(self, seeds: np.ndarray, seed_index: np.ndarray) -> Representation:
+        a, d = self.num_angles, self.depths.shape[0]
+        return Representation(
+            points=seeds.astype(np.float32).reshape(0, 3),
+            views=np.zeros((0, 3), np.float32),
+            scores=np.zeros((0, a, d), np.float32),
+            widths=np.zeros((0, a, d), np.float32),
+            angles=self.angles.copy(),
+            depths=self.depths.copy(),
+            seed_index=seed_index,
+            max_width=self.max_width,
+        )
+
+    def _chunk(
+        self,
+        rel: np.ndarray,
+        nrm: np.ndarray,
+        pad: np.ndarray,
+        frames: np.ndarray,
+        safe_half: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Scores and widths of a block of seeds for every view.
+
+        Args:
+            rel: (C,K,3) neighbour positions relative to the seed (neighbour 0 = seed), metres.
+            nrm: (C,K,3) neighbour unit normals, cloud frame.
+            pad: (C,K) bool, padding slots.
+            frames: (C,V,3,3) angle-0 view frames, rows x, y, z axes.
+            safe_half: (C,D) float32 half-width (metres) up to which the neighbour list covers
+                the slab at that depth; inf where the list is complete.
+
+        Returns:
+            scores (C,V,A,D) float32 and widths (C,V,A,D) float32 metres.
+        """
+        c, k = rel.shape[:2]
+        v = frames.shape[1]
+        a, d = self.num_angles, self.depths.shape[0]
+        h = self.finger_half_height
+
+        fr = torch.from_numpy(frames.astype(np.float32))  # (C,V,3,3)
+        loc = torch.matmul(torch.from_numpy(rel)[:, None], fr.transpose(-1, -2))  # (C,V,K,3)
+        pad_t = torch.from_numpy(pad)[:, None, :].expand(c, v, k)
+        x = loc[..., 0].masked_fill(pad_t, _FAR)
+        # numpy's introsort is ~4x faster than torch.sort here and deterministic; ties in x
+        # need no particular order.
+        order = torch.from_numpy(np.argsort(x.numpy(), axis=-1))  # (C,V,K)
+        xs = torch.gather(x, 2, order)
+        yz = torch.gather(loc[..., 1:], 2, order[..., None].expand(c, v, k, 2))
+        yz = yz.masked_fill(torch.gather(pad_t, 2, order)[..., None], 0.0)
+
+        # Bucket bounds along the sorted x: [x_min, d0], (d0, d1], ..., (d_{D-2}, d_{D-1}].
+        start = torch.searchsorted(xs, torch.full((c, v, 1), self.x_min), right=False)
+        ends = torch.searchsorted(
+            xs, torch.from_numpy(self.depths).expand(c, v, d).contiguous(), right=True
+        )
+        bounds = torch.cat([start, ends], dim=-1)  # (C,V,D+1)
+
+        # One batched matmul gives, per angle, y scaled straight into key units (with the key
+        # offset riding on a constant row) and z for the slab test.
+        cos = np.cos(self.angles).astype(np.float64)
+        sin = np.sin(self.angles).astype(np.float64)
+        scale = _QSCALE
+        proj = np.zeros((2 * a, 3), np.float32)
+        proj[:a, 0], proj[:a, 1], proj[:a, 2] = cos * scale, sin * scale, _QZERO + 0.5
+        proj[a:, 0], proj[a:, 1] = -sin, cos
+        rows = torch.cat([yz.transpose(-1, -2), torch.ones(c, v, 1, k)], dim=2)  # (C,V,3,K)
+        out = torch.matmul(torch.from_numpy(proj), rows)  # (C,V,2A,K)
+        outside = out[:, :, a:].abs_() > h  # (C,V,A,K)
+        q = out[:, :, :a].to(torch.int32)  # floor: the offset keeps it positive
+        keys = torch.add(torch.arange(k, dtype=torch.int32), q, alpha=1024)
+        # Points outside the slab take the key of y = 0 at sorted position 0: neutral for both
+        # max and min because the seed (y = 0) is always in the first bucket, and a side whose
+        # extreme is y = 0 is infeasible whichever point it names.
+        keys.masked_fill_(outside, _NEUTRAL)
+
+        flat = np.append(keys.numpy().reshape(-1), np.int32(_NEUTRAL))
+        base = (np.arange(c * v * a, dtype=np.int64) * k).reshape(c, v, a, 1)
+        idx = (base + bounds.numpy()[:, :, None, :]).reshape(-1)
+        kmax = np.maximum.reduceat(flat, idx).reshape(c, v, a, d + 1)[..., :d]
+        kmin = np.minimum.reduceat(flat, idx).reshape(c, v, a, d + 1)[..., :d]
+        bnd = bounds.numpy()
+        empty = (bnd[..., 1:] == bnd[..., :-1])[:, :, None, :]  # (C,V,1,D)
+        kmax = np.maximum.accumulate(np.where(empty, _NEUTRAL, kmax), axis=-1)
+        kmin = np.minimum.accumulate(np.where(empty, _NEUTRAL, kmin), axis=-1)
+
+        # Directed angles t = 0..2A-1: t < A is side +y of angle t, t >= A side -y of angle t-A.
+        kc = np.concatenate([kmax, kmin], axis=2)  # (C,V,2A,D)
+        q = kc // 1024 - _QZERO
+        extreme = (q / _QSCALE).astype(np.float32)
+        extreme[:, :, a:] *= -1.0
+        pos = (kc % 1024).astype(np.int64)
+
+        mu = self._contact_mu(pos, order, yz, nrm, frames)  # (C,V,2A,D)
+
+        e_pos, e_neg = extreme[:, :, :a], extreme[:, :, a:]
+        raw_width = 2.0 * np.maximum(e_pos, e_neg) + self.width_margin
+        feasible = (
+            (e_pos >= self.min_side)
+            & (e_neg >= self.min_side)
+            & (raw_width <= self.max_width)
+            # A truncated neighbour list hides what lies beyond it: an extreme reaching the
+            # covered edge may continue past it, so the cell's width is unknown.
+            & (np.maximum(e_pos, e_neg) < safe_half[:, None, None, :] - self._edge_slack)
+        )
+        mu_cell = np.maximum(np.maximum(mu[:, :, :a], mu[:, :, a:]), 0.1)
+        scores = np.where(feasible, np.clip(1.1 - mu_cell, 0.0, 1.0), 0.0).astype(np.float32)
+        widths = np.minimum(raw_width, self.max_width).astype(np.float32)
+        return scores, widths
+
+    def _contact_mu(
+        self,
+        pos: np.ndarray,
+        order: torch.Tensor,
+        yz: torch.Tensor,
+        nrm: np.ndarray,
+        frames: np.ndarray,
+    ) -> np.ndarray:
+        """Friction coefficient each contact needs (the rule in the module docstring).
+
+        Args:
+            pos: (C,V,2A,D) int64 sorted position of each directed-angle contact.
+            order: (C,V,K) int64 tensor, neighbour slot of each sorted position.
+            yz: (C,V,K,2) float32 tensor, sorted neighbours' (y, z) in the angle-0 view
+                frame, metres.
+            nrm: (C,K,3) neighbour unit normals, cloud frame.
+            frames: (C,V,3,3) view frames, rows x, y, z axes.
+
+        Returns:
+            (C,V,2A,D) float32 μ ≥ 0 (large where the contact cannot hold).
+        """
+        c, v, t2, d = pos.shape
+        flat_pos = torch.from_numpy(pos.reshape(c, v, t2 * d))
+        slot = torch.gather(order, 2, flat_pos)  # (C,V,2A·D)
+        p2 = torch.gather(yz, 2, flat_pos[..., None].expand(c, v, t2 * d, 2))
+        p2 = p2.reshape(c, v, t2, d, 2).numpy()
+        nrm_t = torch.from_numpy(nrm)[:, None].expand(c, v, nrm.shape[1], 3)
+        n_world = torch.gather(nrm_t, 2, slot[..., None].expand(c, v, t2 * d, 3))
+        fr = torch.from_numpy(frames.astype(np.float32)).transpose(-1, -2)
+        n_loc = torch.matmul(n_world, fr).reshape(c, v, t2, d, 3).numpy()
+
+        theta = np.arange(t2, dtype=np.float64) * np.pi / (t2 // 2)
+        ct = np.cos(theta).astype(np.float32)[:, None]  # (2A,1)
+        st = np.sin(theta).astype(np.float32)[:, None]
+
+        # 1. Observed normal: angle to the outward closing direction (0, cos θ, sin θ).
+        ny, nz = n_loc[..., 1], n_loc[..., 2]
+        cos_a = ny * ct + nz * st
+        sin_a = np.sqrt(np.maximum(1.0 - cos_a**2, 0.0))
+        mu_obs = np.where(cos_a > 1e-3, sin_a / np.maximum(cos_a, 1e-3), 1e3)
+        # Trust is judged against the seed's own inward normal (view 0), not the tilted view:
+        # tilting the approach does not change which surfaces the camera saw edge-on.
+        along_seed = np.einsum("cvpj,cj->cvp", n_world.numpy(), frames[:, 0, 0].astype(np.float32))
+        in_plane = np.sqrt(np.maximum(1.0 - along_seed**2, 0.0)).reshape(c, v, t2, d)
+        trusted = in_plane >= self.in_plane_min
+
+        # 2. 2D boundary: one-sided tangents to the neighbouring directed angles' contacts.
+        mu_2d = np.full(pos.shape, -1.0, np.float32)
+        for step in (1, -1):
+            u = np.roll(p2, step, axis=2) - p2  # (C,V,2A,D,2)
+            # Coarse sampling often makes the neighbouring angle pick the same point; the next
+            # angle over still lies on this side of the boundary.
+            u2 = np.roll(p2, 2 * step, axis=2) - p2
+            short = np.hypot(u[..., 0], u[..., 1]) < _MIN_TANGENT
+            u = np.where(short[..., None], u2, u)
+            along = np.abs(u[..., 0] * ct + u[..., 1] * st)
+            across = np.abs(-u[..., 0] * st + u[..., 1] * ct)
+            length = np.hypot(u[..., 0], u[..., 1])
+            usable = (length >= _MIN_TANGENT) & (length <= _MAX_TANGENT)
+            side = along / np.maximum(across, 1e-6)
+            mu_2d = np.where(usable, np.maximum(mu_2d, side), mu_2d)
+        mu_2d = np.where(mu_2d < 0.0, self.unknown_mu, mu_2d)
+
+        return np.where(trusted, mu_obs, mu_2d).astype(np.float32)

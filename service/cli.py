@@ -1,0 +1,134 @@
+"""The `multigrasp` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from multigrasp.errors import MultigraspError
+
+
+def _floats(text: str, n: int, what: str) -> list[float]:
+    vals = [float(v) for v in text.replace(",", " ").split()]
+    if len(vals) != n:
+        raise argparse.ArgumentTypeError(f"{what} needs {n} numbers, got {len(vals)}")
+    return vals
+
+
+def _pose_arg(text: str) -> np.ndarray:
+    """A camera pose: a .npy/.json file holding a 4×4 matrix, or 16 numbers (row-major)."""
+    p = Path(text)
+    if p.suffix == ".npy" and p.is_file():
+        return np.load(p, allow_pickle=False)
+    if p.suffix == ".json" and p.is_file():
+        return np.asarray(json.loads(p.read_text()), np.float64)
+    return np.asarray(_floats(text, 16, "--camera-pose"), np.float64).reshape(4, 4)
+
+
+def _workspace_arg(text: str) -> dict:
+    v = _floats(text, 6, "--workspace")
+    return {"min": v[:3], "max": v[3:]}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="multigrasp", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    plan = sub.add_parser("plan", help="plan grasps on one point cloud file")
+    plan.add_argument("cloud", help="point cloud: .ply, .pcd or .npy (N×3, metres, camera frame)")
+    plan.add_argument("--hand", default="inspire", help="hand profile name or YAML path")
+    plan.add_argument("--top-k", type=int, default=10)
+    plan.add_argument("--max-candidates", type=int, default=500)
+    plan.add_argument("--mode", choices=["exploit", "explore"], default="exploit")
+    plan.add_argument("--augment", type=int, default=0)
+    plan.add_argument("--grasp-types", nargs="+", default=None, help="restrict to these types")
+    plan.add_argument("--seed", type=int, default=None)
+    plan.add_argument("--no-collision", action="store_true", help="skip collision checking")
+    plan.add_argument(
+        "--camera-pose",
+        type=_pose_arg,
+        default=None,
+        help="4×4 camera→world: .npy/.json file or 16 numbers row-major",
+    )
+    plan.add_argument(
+        "--workspace",
+        type=_workspace_arg,
+        default=None,
+        help="xmin,ymin,zmin,xmax,ymax,zmax (m; world frame with --camera-pose)",
+    )
+    plan.add_argument("--json", action="store_true", help="print the API response body")
+    plan.add_argument("--geometry", action="store_true", help="include posed collision geometry")
+    plan.set_defaults(func=_cmd_plan)
+    return parser
+
+
+def _hand_spec(text: str):
+    p = Path(text)
+    return str(p) if p.suffix in (".yaml", ".yml") else text
+
+
+def _cmd_plan(args) -> int:
+    from multigrasp.service.cloud_io import load_cloud
+    from multigrasp.service.planner import Planner
+    from multigrasp.service.response import plan_response
+
+    points, colors = load_cloud(args.cloud)
+    planner = Planner()
+    result = planner.plan(
+        points,
+        colors=colors,
+        hand=_hand_spec(args.hand),
+        top_k=args.top_k,
+        max_candidates=args.max_candidates,
+        mode=args.mode,
+        augment=args.augment,
+        grasp_types=args.grasp_types,
+        seed=args.seed,
+        collision_check=not args.no_collision,
+        camera_pose=args.camera_pose,
+        workspace=args.workspace,
+        include_geometry=args.geometry,
+    )
+    body = plan_response(result, include_geometry=args.geometry)
+    if args.json:
+        json.dump(body, sys.stdout)
+        sys.stdout.write("\n")
+        return 0
+    print(_table(body))
+    return 0
+
+
+def _table(body: dict) -> str:
+    lines = [f"{'rank':>4}  {'type':<16} {'score':>6} {'width':>7}  position (m)"]
+    for g in body["grasps"]:
+        x, y, z = g["grasp_pose"]["position"]
+        lines.append(
+            f"{g['rank']:>4}  {g['grasp_type']:<16} {g['score']:6.3f} {g['width']:7.4f}  "
+            f"[{x:+.3f} {y:+.3f} {z:+.3f}]"
+        )
+    if not body["grasps"]:
+        lines.append("  (no collision-free grasp found)")
+    t = body["timing_ms"]
+    stages = " ".join(f"{k} {v:.0f}" for k, v in t.items() if k != "total")
+    lines.append(
+        f"hand {body['hand']}, ranking {body['models']['ranking']}; {t['total']:.0f} ms ({stages})"
+    )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except MultigraspError as exc:
+        print(f"multigrasp: error ({exc.code}): {exc.detail}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,292 @@
+"""Collision detection of posed hands, and their approach corridors, against the observed scene.
+
+Two stages (DESIGN §8):
+
+1. **Batched sphere check** for all K candidates at once. Each posed hand is its conservative
+   sphere cover (every point of the hand's capsules and boxes lies in a sphere; see
+   ``Hand.sphere_cover``). The corridor from pre-grasp to grasp is the same cover translated
+   back along the approach in steps, with radii grown so consecutive spheres overlap into the
+   swept capsule. Spheres are tested against the support plane analytically and against the
+   scene's voxel points with one KD-tree query, after a dilated coarse occupancy grid has
+   discarded the spheres that lie in empty space (most of the corridor).
+2. **Exact check** (python-fcl) for the grasps about to be returned: the hand's capsules and
+   boxes, swept in steps no longer than ``EXACT_STEP``, against every *raw* observed point near
+   the hand (not the voxel centroids), plus the plane analytically. A grasp that fails here is
+   never reported free.
+
+All arrays are in the cloud frame, metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import fcl
+import numpy as np
+from multigrasp.service.preprocess import SceneCloud
+from scipy.ndimage import maximum_filter1d
+from scipy.spatial import cKDTree
+
+#: Exact-check sweep step (m). Between two steps a swept capsule of radius r leaves a gap of
+#: r - sqrt(r^2 - (s/2)^2): 0.4 mm for the Inspire's 8 mm fingers.
+EXACT_STEP = 0.005
+#: Side of the triangle that stands for one observed point in the fcl scene (m).
+POINT_SIZE = 2e-4
+
+
+@dataclass
+class CollisionScene:
+    """What the checks query, built once per request."""
+
+    points: np.ndarray  # (N,3) float32 voxel points that are obstacles (support plane excluded)
+    voxel_index: np.ndarray  # (N,) int64 index of each obstacle point in scene.points
+    tree: cKDTree | None  # over `points`, None when there are none
+    occupancy: np.ndarray  # (X,Y,Z) bool coarse grid, dilated by the largest query radius
+    origin: np.ndarray  # (3,) float32 corner of the grid
+    cell: float  # grid cell (m)
+    plane: np.ndarray | None  # (4,) support plane, normal toward the camera
+    plane_clearance: float  # the hand must stay this far above the plane (m)
+    scene: SceneCloud
+
+
+def build_collision_scene(
+    scene: SceneCloud,
+    max_radius: float,
+    cell: float = 0.01,
+    plane_clearance: float = 0.004,
+) -> CollisionScene:
+    """Index the scene for sphere queries of radius ≤ max_radius (m).
+
+    Plane inliers are left to the analytic plane test; everything else observed is an obstacle.
+    """
+    keep = (
+        np.flatnonzero(~scene.on_plane) if scene.plane is not None else np.arange(len(scene.points))
+    )
+    pts = scene.points[keep]
+    if len(pts) == 0:
+        return CollisionScene(
+            pts,
+            keep,
+            None,
+            np.zeros((1, 1, 1), bool),
+            np.zeros(3, np.float32),
+            cell,
+            scene.plane,
+            plane_clearance,
+            scene,
+        )
+    origin = pts.min(axis=0) - np.float32(cell)
+    ijk = np.floor((pts - origin) / cell).astype(np.int64)
+    occ = np.zeros(tuple(ijk.max(axis=0) + 2), bool)
+    occ[ijk[:, 0], ijk[:, 1], ijk[:, 2]] = True
+    # A sphere can reach a point only if their cells are within ceil(r / cell) of each other
+    # along every axis, so a cubic dilation of that size keeps the prefilter conservative.
+    k = 2 * int(np.ceil(max_radius / cell)) + 1
+    for axis in range(3):
+        occ = maximum_filter1d(occ, size=k, axis=axis, mode="constant")
+    return CollisionScene(
+        pts, keep, cKDTree(pts), occ, origin, cell, scene.plane, plane_clearance, scene
+    )
+
+
+def spheres_collide(cs: CollisionScene, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """(Q,) bool: sphere q intersects the plane's keep-out slab or contains an obstacle point.
+
+    centers: (Q,3) m, radii: (Q,) m (≤ the max_radius the scene was built for).
+    """
+    hit = np.zeros(len(centers), bool)
+    if cs.plane is not None:
+        h = centers @ cs.plane[:3].astype(np.float32) + np.float32(cs.plane[3])
+        hit |= h < radii + cs.plane_clearance
+    if cs.tree is None:
+        return hit
+    ijk = np.floor((centers - cs.origin) / cs.cell).astype(np.int64)
+    shape = np.array(cs.occupancy.shape)
+    inside = np.all((ijk >= 0) & (ijk < shape), axis=1)
+    near = np.zeros(len(centers), bool)
+    ii = np.flatnonzero(inside & ~hit)
+    near[ii] = cs.occupancy[ijk[ii, 0], ijk[ii, 1], ijk[ii, 2]]
+    q = np.flatnonzero(near)
+    if len(q):
+        d, _ = cs.tree.query(centers[q], k=1, distance_upper_bound=float(radii[q].max()), workers=2)
+        hit[q] = d < radii[q]
+    return hit
+
+
+def posed_spheres(hand, q: np.ndarray, wrist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The hand's sphere cover at postures q (K,J) and wrist poses (K,4,4): centres (K,S,3),
+    radii (S,), cloud frame."""
+    c, r = hand.sphere_cover(q)
+    centers = np.einsum("kij,ksj->ksi", wrist[:, :3, :3], c) + wrist[:, None, :3, 3]
+    return centers.astype(np.float32), np.asarray(r, np.float32)
+
+
+def hands_collide(
+    cs: CollisionScene,
+    hand,
+    q: np.ndarray,
+    wrist: np.ndarray,
+    approach: np.ndarray,
+    approach_distance: float,
+    step: float = 0.01,
+) -> np.ndarray:
+    """(K,) bool: the posed hand or its straight approach corridor collides.
+
+    q: (K,J) pre-shape postures (rad); wrist: (K,4,4) wrist poses at the grasp; approach: (K,3)
+    unit approach directions; the hand travels from wrist − approach_distance·approach to the
+    grasp. step: corridor sampling (m); radii grow to sqrt(r² + (step/2)²) so the sampled
+    spheres cover the swept volume.
+    """
+    K = len(q)
+    if K == 0:
+        return np.zeros(0, bool)
+    centers, radii = posed_spheres(hand, q, wrist)
+    S = len(radii)
+    n_steps = int(np.ceil(approach_distance / step)) if approach_distance > 0 else 0
+    offsets = np.arange(n_steps + 1, dtype=np.float32) * (approach_distance / max(n_steps, 1))
+    all_c = centers[:, None] - offsets[None, :, None, None] * approach[:, None, None, :]
+    swept_r = np.sqrt(radii**2 + (step / 2) ** 2).astype(np.float32)
+    all_r = np.broadcast_to(
+        np.concatenate([radii[None], np.repeat(swept_r[None], n_steps, 0)], 0)[None],
+        (K, n_steps + 1, S),
+    )
+    hit = spheres_collide(cs, all_c.reshape(-1, 3), all_r.reshape(-1))
+    return hit.reshape(K, -1).any(axis=1)
+
+
+# ---------------------------------------------------------------------------------------------
+# Exact check
+
+
+def _capsule_objects(a: np.ndarray, b: np.ndarray, r: np.ndarray) -> list[fcl.CollisionObject]:
+    """fcl capsules (local z axis, centred) for segments a→b (Nc,3) of radii r (Nc,)."""
+    objs = []
+    for ai, bi, ri in zip(a, b, r, strict=True):
+        axis = bi - ai
+        length = float(np.linalg.norm(axis))
+        objs.append(
+            fcl.CollisionObject(
+                fcl.Capsule(float(ri), max(length, 1e-6)),
+                fcl.Transform(_rotation_z_to(axis), (ai + bi) / 2),
+            )
+        )
+    return objs
+
+
+def _rotation_z_to(v: np.ndarray) -> np.ndarray:
+    """A rotation (3,3) whose z column is the unit vector along v (any roll)."""
+    n = np.linalg.norm(v)
+    z = v / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])
+    ref = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(ref, z)
+    x /= np.linalg.norm(x)
+    return np.stack([x, np.cross(z, x), z], axis=1)
+
+
+def _box_objects(center, rotation, half) -> list[fcl.CollisionObject]:
+    return [
+        fcl.CollisionObject(fcl.Box(*(2 * h).tolist()), fcl.Transform(R, c))
+        for c, R, h in zip(center, rotation, half, strict=True)
+    ]
+
+
+def _points_object(points: np.ndarray) -> fcl.CollisionObject:
+    """Observed points as tiny triangles in one BVH, the form fcl intersects fastest."""
+    n = len(points)
+    p = points.astype(np.float64)
+    verts = np.concatenate([p, p + [POINT_SIZE, 0, 0], p + [0, POINT_SIZE, 0]])
+    tris = np.stack([np.arange(n), np.arange(n) + n, np.arange(n) + 2 * n], axis=1)
+    m = fcl.BVHModel()
+    m.beginModel(len(verts), len(tris))
+    m.addSubModel(verts, tris)
+    m.endModel()
+    return fcl.CollisionObject(m, fcl.Transform())
+
+
+def posed_primitives(hand, q: np.ndarray, wrist: np.ndarray) -> dict[str, np.ndarray]:
+    """The hand's capsules and boxes at q (K,J), wrist (K,4,4), in the cloud frame.
+
+    Returns cap_a, cap_b (K,Nc,3), cap_r (Nc,), box_c (K,Nb,3), box_R (K,Nb,3,3), box_h (Nb,3).
+    """
+    R, t = wrist[:, None, :3, :3], wrist[:, None, :3, 3]
+    a, b, r = hand.capsules(q)
+    c, Rb, h = hand.boxes(q)
+    return {
+        "cap_a": np.einsum("knij,knj->kni", np.broadcast_to(R, a.shape[:2] + (3, 3)), a) + t,
+        "cap_b": np.einsum("knij,knj->kni", np.broadcast_to(R, b.shape[:2] + (3, 3)), b) + t,
+        "cap_r": np.asarray(r),
+        "box_c": np.einsum("knij,knj->kni", np.broadcast_to(R, c.shape[:2] + (3, 3)), c) + t,
+        "box_R": np.broadcast_to(R, Rb.shape) @ Rb,
+        "box_h": np.asarray(h),
+    }
+
+
+def _plane_clear(prim: dict[str, np.ndarray], k: int, plane, clearance: float, shift) -> bool:
+    """Exact: every capsule and box of grasp k, shifted by `shift` (3,), stays above the plane."""
+    n, d = plane[:3], plane[3]
+    cap_h = np.minimum(prim["cap_a"][k] @ n, prim["cap_b"][k] @ n) + shift @ n + d
+    if np.any(cap_h - prim["cap_r"] < clearance):
+        return False
+    # A box's lowest point lies sum_j |R_j . n| h_j below its centre.
+    support = np.abs(np.einsum("nij,i->nj", prim["box_R"][k], n))
+    box_h = prim["box_c"][k] @ n + shift @ n + d - np.einsum("nj,nj->n", support, prim["box_h"])
+    return not np.any(box_h < clearance)
+
+
+def verify_exact(
+    cs: CollisionScene,
+    hand,
+    q: np.ndarray,
+    wrist: np.ndarray,
+    approach: np.ndarray,
+    approach_distance: float,
+) -> np.ndarray:
+    """(K,) bool: True where the grasp is collision-free by the exact check.
+
+    The posed capsules/boxes at the grasp and at every EXACT_STEP back along the corridor are
+    intersected (fcl) with every raw observed point whose voxel lies within reach of the hand.
+    """
+    K = len(q)
+    free = np.ones(K, bool)
+    if K == 0:
+        return free
+    prim = posed_primitives(hand, q, wrist)
+    centers, radii = posed_spheres(hand, q, wrist)
+    n_steps = int(np.ceil(approach_distance / EXACT_STEP)) if approach_distance > 0 else 0
+    offsets = np.linspace(0.0, approach_distance, n_steps + 1)
+    scene = cs.scene
+    # A raw point lies within one voxel diagonal of its voxel's centroid.
+    reach = float(np.sqrt(3) * scene.voxel_size)
+    for k in range(K):
+        shifts = -offsets[:, None] * approach[k][None]
+        if cs.plane is not None and not all(
+            _plane_clear(prim, k, cs.plane, cs.plane_clearance, s) for s in shifts
+        ):
+            free[k] = False
+            continue
+        sweep_c = (centers[k][None] + shifts[:, None]).reshape(-1, 3)
+        sweep_r = np.tile(radii, len(shifts)) + reach
+        near = scene.tree.query_ball_point(sweep_c, sweep_r, workers=1)
+        voxels = np.unique(np.concatenate([np.asarray(v, np.int64) for v in near]))
+        if len(voxels) == 0:
+            continue
+        pts = scene.raw_points_in_voxels(voxels)
+        if cs.plane is not None:
+            # Points below the clearance height cannot touch a hand that passed the plane test;
+            # they are the table's own noise.
+            h = pts @ cs.plane[:3].astype(np.float32) + np.float32(cs.plane[3])
+            pts = pts[h > cs.plane_clearance]
+        if len(pts) == 0:
+            continue
+        points_obj = _points_object(pts)
+        objs = []
+        for s in shifts:
+            objs += _capsule_objects(prim["cap_a"][k] + s, prim["cap_b"][k] + s, prim["cap_r"])
+            objs += _box_objects(prim["box_c"][k] + s, prim["box_R"][k], prim["box_h"])
+        manager = fcl.DynamicAABBTreeCollisionManager()
+        manager.registerObjects(objs)
+        manager.setup()
+        data = fcl.CollisionData(request=fcl.CollisionRequest())
+        manager.collide(points_obj, data, fcl.defaultCollisionCallback)
+        free[k] = not data.result.is_collision
+    return free

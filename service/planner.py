@@ -1,0 +1,387 @@
+"""The planner pipeline of DESIGN §3: one cloud in, ranked collision-free hand grasps out.
+
+preprocess → seeds → representation → decision (or the antipodal prior) → top-K candidates →
+multi-finger pose per grasp type → collision (posed hand + approach corridor) → NMS → exact
+verification of what is returned. Each stage is a function over arrays; `Planner` only holds
+what loads once (representation model, decision checkpoints, hands).
+"""
+
+from __future__ import annotations
+
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from multigrasp.hands.hand import Hand, get_hand
+from multigrasp.models.decision import DecisionPolicy, load_checkpoint
+from multigrasp.models.representation.analytic import AnalyticRepresentation
+from multigrasp.models.representation.base import Representation
+from multigrasp.service import collision
+from multigrasp.service.grasps import GraspArray, frame_pose
+from multigrasp.service.preprocess import SceneCloud, Workspace, preprocess, select_seeds
+from scipy.spatial.transform import Rotation
+
+from multigrasp.errors import InvalidParameterError
+
+#: Shipped checkpoints live in models/weights/<hand>/.
+WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "models" / "weights"
+
+Mode = Literal["exploit", "explore"]
+
+
+@dataclass
+class PlanOptions:
+    """Everything a request may set (DESIGN §9); defaults are the shipped behaviour."""
+
+    hand: str | dict = "inspire"
+    top_k: int = 10
+    max_candidates: int = 500
+    collision_check: bool = True
+    grasp_types: list[str | int] | None = None
+    mode: Mode = "exploit"
+    augment: int = 0
+    include_geometry: bool = False
+    seed: int | None = None
+    camera_pose: list | np.ndarray | None = None
+    workspace: dict | Workspace | None = None
+    num_seeds: int = 1024
+    approach_distance: float = 0.10
+
+    def validate(self) -> None:
+        checks = [
+            (1 <= self.top_k <= 100, "top_k must be between 1 and 100"),
+            (1 <= self.max_candidates <= 5000, "max_candidates must be between 1 and 5000"),
+            (0 <= self.augment <= 10, "augment must be between 0 and 10"),
+            (16 <= self.num_seeds <= 4096, "num_seeds must be between 16 and 4096"),
+            (0.0 <= self.approach_distance <= 0.3, "approach_distance must be 0..0.3 m"),
+            (self.mode in ("exploit", "explore"), "mode must be 'exploit' or 'explore'"),
+        ]
+        for ok, msg in checks:
+            if not ok:
+                raise InvalidParameterError(msg)
+
+
+@dataclass
+class PlanResult:
+    grasps: GraspArray
+    hand: Hand
+    timing_ms: dict[str, float]
+    models: dict[str, str | None]
+    request_id: str = field(default_factory=lambda: uuid.uuid4().hex)
+
+
+@dataclass
+class _Part:
+    """One representation pass (the original cloud, or one augmented copy mapped back)."""
+
+    rep: Representation
+    back: np.ndarray  # (3,3) rotation from the pass's frame back to the cloud frame
+    back_t: np.ndarray  # (3,)
+
+
+class Planner:
+    """Holds the models; `plan` is thread-safe (no state changes after construction)."""
+
+    def __init__(
+        self,
+        representation: AnalyticRepresentation | None = None,
+        weights_dir: Path | str | None = WEIGHTS_DIR,
+    ):
+        self.representation = representation or AnalyticRepresentation()
+        self.weights_dir = Path(weights_dir) if weights_dir is not None else None
+        self._decision: dict[str, DecisionPolicy | None] = {}
+
+    def decision_for(self, hand: Hand) -> DecisionPolicy | None:
+        """The shipped decision model of that hand, or None (then the antipodal prior ranks)."""
+        if hand.name not in self._decision:
+            self._decision[hand.name] = self._load_decision(hand)
+        return self._decision[hand.name]
+
+    def _load_decision(self, hand: Hand) -> DecisionPolicy | None:
+        if self.weights_dir is None or not (self.weights_dir / hand.name).is_dir():
+            return None
+        rep = self.representation
+        model, card = load_checkpoint(
+            self.weights_dir / hand.name,
+            hand=hand.name,
+            num_angles=rep.num_angles,
+            num_depths=len(rep.depths),
+            num_types=len(hand.grasp_types),
+        )
+        return DecisionPolicy(model, card)
+
+    def plan(self, points, colors=None, **kwargs) -> PlanResult:
+        """Plan grasps on one cloud. points: (N,3) metres, camera frame; colors (N,3) are
+        accepted for API symmetry and unused by the analytic representation. See PlanOptions.
+        """
+        opts = PlanOptions(**kwargs)
+        opts.validate()
+        timing: dict[str, float] = {}
+        clock = _Clock(timing)
+        hand = get_hand(opts.hand)
+        rng = _rng(opts)
+        workspace = opts.workspace
+        if isinstance(workspace, dict):
+            workspace = Workspace.from_bounds(workspace.get("min"), workspace.get("max"))
+        scene = preprocess(points, camera_pose=opts.camera_pose, workspace=workspace, rng=rng)
+        clock.lap("preprocess")
+        grasps, decision = self._candidates(scene, hand, opts, rng, clock)
+        if opts.collision_check and len(grasps):
+            grasps = self._collision(scene, hand, grasps, opts, clock)
+        else:
+            grasps = grasps.sorted().nms()
+            grasps = grasps.take(np.arange(min(len(grasps), opts.top_k)))
+            clock.lap("nms")
+        timing["total"] = float(sum(timing.values()))
+        models = {
+            "representation": self.representation.name,
+            "decision": decision.name if decision is not None else None,
+            "ranking": (
+                "explore"
+                if opts.mode == "explore"
+                else ("decision-model" if decision is not None else "antipodal-prior")
+            ),
+        }
+        return PlanResult(grasps, hand, timing, models)
+
+    def candidates(self, scene: SceneCloud, **kwargs) -> GraspArray:
+        """The top-K candidates of a preprocessed scene before collision (for benchmarks)."""
+        opts = PlanOptions(**kwargs)
+        opts.validate()
+        grasps, _ = self._candidates(scene, get_hand(opts.hand), opts, _rng(opts), None)
+        return grasps
+
+    def _candidates(self, scene, hand: Hand, opts: PlanOptions, rng, clock):
+        allowed = _allowed_types(hand, opts.grasp_types)
+        seeds = select_seeds(scene, opts.num_seeds, rng)
+        parts = self._represent(scene, seeds, opts.augment, rng)
+        _lap(clock, "representation")
+        decision = None if opts.mode == "explore" else self.decision_for(hand)
+        scores = [_cell_scores(p.rep, hand, allowed, decision, opts.mode, rng) for p in parts]
+        cells = [_top_cells(s, opts.max_candidates, i) for i, s in enumerate(scores)]
+        _lap(clock, "decision")
+        grasps = _candidates(parts, cells, scores, hand, opts.approach_distance)
+        grasps = grasps.take(np.argsort(-grasps.score, kind="stable")[: opts.max_candidates])
+        _lap(clock, "candidates")
+        return grasps, decision
+
+    def _represent(self, scene: SceneCloud, seeds, augment: int, rng) -> list[_Part]:
+        parts = [
+            _Part(
+                self.representation.represent(scene.points, scene.normals, seeds, tree=scene.tree),
+                np.eye(3),
+                np.zeros(3),
+            )
+        ]
+        for _ in range(augment):
+            parts.append(self._augmented(scene, seeds, rng))
+        return parts
+
+    def _augmented(self, scene: SceneCloud, seeds, rng) -> _Part:
+        """The paper's augmentation: represent a randomly moved copy, then map it back."""
+        R = Rotation.from_rotvec(rng.normal(0, 0.25, 3)).as_matrix()
+        t = rng.uniform(-0.05, 0.05, 3)
+        pts = (scene.points @ R.T + t).astype(np.float32)
+        nrm = (scene.normals @ R.T).astype(np.float32)
+        rep = self.representation.represent(pts, nrm, seeds)
+        rep.points = scene.points[rep.seed_index].copy()
+        rep.views = (rep.views @ R).astype(np.float32)
+        return _Part(rep, R.T, -R.T @ t)
+
+    def _collision(self, scene, hand, grasps: GraspArray, opts: PlanOptions, clock) -> GraspArray:
+        max_r = float(np.sqrt(np.max(hand.sphere_cover(grasps.q_preshape[:1])[1]) ** 2 + 0.005**2))
+        cs = collision.build_collision_scene(scene, max_radius=max_r)
+        approach = grasps.rotation[:, :, 0]
+        hit = collision.hands_collide(
+            cs, hand, grasps.q_preshape, grasps.wrist, approach, opts.approach_distance
+        )
+        clock.lap("collision")
+        free = grasps.take(~hit).sorted().nms()
+        clock.lap("nms")
+        # Exact verification of what will be returned; a rejected grasp is replaced by the next.
+        out = []
+        start = 0
+        while len(out) < opts.top_k and start < len(free):
+            batch = free.take(np.arange(start, min(start + opts.top_k, len(free))))
+            ok = collision.verify_exact(
+                cs,
+                hand,
+                batch.q_preshape,
+                batch.wrist,
+                batch.rotation[:, :, 0],
+                opts.approach_distance,
+            )
+            out.append(batch.take(ok))
+            start += len(batch)
+        result = GraspArray.concatenate(out) if out else free.take(np.arange(0))
+        result.collision_free[:] = True
+        clock.lap("verify")
+        return result.take(np.arange(min(len(result), opts.top_k)))
+
+
+def _rng(opts: PlanOptions) -> np.random.Generator:
+    """Exploit is deterministic by default (seed 0); explore draws fresh types unless seeded."""
+    if opts.seed is not None:
+        return np.random.default_rng(opts.seed)
+    return np.random.default_rng() if opts.mode == "explore" else np.random.default_rng(0)
+
+
+def _lap(clock, name: str) -> None:
+    if clock is not None:
+        clock.lap(name)
+
+
+class _Clock:
+    def __init__(self, timing: dict[str, float]):
+        self.timing = timing
+        self.t = time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        now = time.perf_counter()
+        self.timing[name] = self.timing.get(name, 0.0) + (now - self.t) * 1000.0
+        self.t = now
+
+
+def _allowed_types(hand: Hand, grasp_types) -> np.ndarray:
+    """(C,) bool mask of the types a request allows."""
+    mask = np.zeros(len(hand.grasp_types), bool)
+    if grasp_types is None:
+        mask[:] = True
+    else:
+        if len(grasp_types) == 0:
+            raise InvalidParameterError("grasp_types, when given, must name at least one type")
+        for t in grasp_types:
+            mask[hand.type_index(t)] = True
+    return mask
+
+
+def type_prior(hand: Hand, widths: np.ndarray, depth_index: np.ndarray, num_depths: int):
+    """The documented rule that picks a grasp type before a decision model exists.
+
+    widths (…) m, depth_index (…) int → (…, C) weights in (0,1]. More opposing fingers for
+    wider grasps (one per ~2.5 cm of width: < 3 cm pinch, < 5 cm tripod, < 7 cm thumb + 3,
+    else thumb + 4), and a shallower wrap for deeper grasps (depth index mapped linearly and
+    inversely onto the wrap levels): a wrap type holds its palm a fixed distance behind the
+    contacts, so only at shallow depths does the palm stay clear of the object, while
+    fingertips reach deep. Each step away from that type costs 5 %, so collision can fall back
+    on a neighbouring type.
+    """
+    n_fingers = np.array([len(t.fingers) - 1 for t in hand.grasp_types], np.float32)
+    wrap = np.array([t.wrap for t in hand.grasp_types], np.float32)
+    want_f = np.clip(np.searchsorted([0.03, 0.05, 0.07], widths, side="right") + 1, 1, None)
+    want_f = np.minimum(want_f, n_fingers.max())
+    want_w = wrap.max() - np.rint(depth_index * wrap.max() / max(num_depths - 1, 1))
+    dist = np.abs(n_fingers - want_f[..., None]) + np.abs(wrap - want_w[..., None])
+    return (1.0 - 0.05 * dist).astype(np.float32)
+
+
+def _cell_scores(rep: Representation, hand: Hand, allowed, decision, mode: str, rng) -> np.ndarray:
+    """(M,A,D,C) ranking score per cell; 0 where the parallel grasp is infeasible."""
+    M, A, D = rep.scores.shape
+    C = len(hand.grasp_types)
+    valid = (rep.scores > 0)[..., None] & allowed[None, None, None, :]
+    if mode == "explore":
+        # The paper's data-collection policy: a random allowed type per seed, its best cell by
+        # antipodal score.
+        types = rng.choice(np.flatnonzero(allowed), size=M)
+        out = np.zeros((M, A, D, C), np.float32)
+        best = rep.scores.reshape(M, -1).argmax(axis=1)
+        a, d = np.unravel_index(best, (A, D))
+        out[np.arange(M), a, d, types] = rep.scores[np.arange(M), a, d]
+        return out
+    if decision is not None:
+        score = decision.predict(rep.features())
+    else:
+        d_idx = np.broadcast_to(np.arange(D)[None, None, :], (M, A, D))
+        score = rep.scores[..., None] * type_prior(hand, rep.widths, d_idx, D)
+    return np.where(valid, score, 0.0).astype(np.float32)
+
+
+def _top_cells(scores: np.ndarray, k: int, part_index: int) -> np.ndarray:
+    """(K',5) int rows [part, m, a, d, c] of the k best positive cells."""
+    flat = scores.reshape(-1)
+    pos = np.flatnonzero(flat > 0)
+    if len(pos) > k:
+        pos = pos[np.argpartition(-flat[pos], k - 1)[:k]]
+    m, a, d, c = np.unravel_index(pos, scores.shape)
+    return np.stack([np.full_like(m, part_index), m, a, d, c], axis=1)
+
+
+def _candidates(
+    parts: list[_Part],
+    cells: list[np.ndarray],
+    scores: list[np.ndarray],
+    hand: Hand,
+    approach_distance: float,
+) -> GraspArray:
+    """Multi-finger grasps for the selected cells, infeasible widths dropped.
+
+    They share R, t, w with the parallel grasp (m, a, d); the grasp type c sets the wrist
+    offset and the postures. cells: per part (K,5) rows [part, m, a, d, c]; scores: per part
+    (M,A,D,C) cell scores.
+    """
+    out = []
+    for part, cell, score in zip(parts, cells, scores, strict=True):
+        if len(cell) == 0:
+            continue
+        _, m, a, d, c = cell.T
+        rep = part.rep
+        R = (part.back @ rep.rotations()[m, a]).astype(np.float32)
+        width = rep.widths[m, a, d]
+        cfg = hand.grasp_configuration(c, width, rep.depths[d])
+        wrist = frame_pose(R, rep.points[m]) @ cfg.wrist_in_grasp
+        pre = wrist.copy()
+        pre[:, :3, 3] -= approach_distance * R[:, :, 0]
+        g = GraspArray(
+            score=score[m, a, d, c],
+            antipodal_score=rep.scores[m, a, d],
+            type_index=c,
+            angle_index=a,
+            depth_index=d,
+            seed=m,
+            width=width,
+            depth=rep.depths[d].astype(np.float32),
+            rotation=R,
+            translation=rep.points[m],
+            wrist=wrist,
+            pregrasp=pre,
+            q_preshape=cfg.q_preshape,
+            q_grasp=cfg.q_grasp,
+            collision_free=np.zeros(len(m), bool),
+            features=rep.features()[m],
+        )
+        out.append(g.take(np.asarray(cfg.feasible, bool)))
+    if not out:
+        return _empty(hand, parts[0].rep)
+    return GraspArray.concatenate(out)
+
+
+def _empty(hand: Hand, rep: Representation) -> GraspArray:
+    """A GraspArray with no rows but the right trailing shapes."""
+    J = len(hand.joint_names)
+    A, D = rep.scores.shape[1:]
+    f32, i64 = np.float32, np.int64
+    return GraspArray(
+        score=np.zeros(0, f32),
+        antipodal_score=np.zeros(0, f32),
+        type_index=np.zeros(0, i64),
+        angle_index=np.zeros(0, i64),
+        depth_index=np.zeros(0, i64),
+        seed=np.zeros(0, i64),
+        width=np.zeros(0, f32),
+        depth=np.zeros(0, f32),
+        rotation=np.zeros((0, 3, 3), f32),
+        translation=np.zeros((0, 3), f32),
+        wrist=np.zeros((0, 4, 4)),
+        pregrasp=np.zeros((0, 4, 4)),
+        q_preshape=np.zeros((0, J), f32),
+        q_grasp=np.zeros((0, J), f32),
+        collision_free=np.zeros(0, bool),
+        features=np.zeros((0, A, D, 2), f32),
+    )
+
+
+__all__ = ["Planner", "PlanOptions", "PlanResult", "type_prior"]

@@ -1,0 +1,298 @@
+"""Preprocessing: from a raw camera cloud to the scene the planner reasons about.
+
+Validation, workspace crop, 5 mm voxel downsampling (keeping the raw-point → voxel map so the
+exact collision check can look at every observed point near a grasp), normals oriented to the
+camera, and the support plane (RANSAC). All arrays are in the cloud (camera) frame, metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import open3d as o3d
+from scipy.spatial import cKDTree
+
+from multigrasp.errors import EmptyWorkspaceError, InvalidCloudError, InvalidParameterError
+
+#: Fewer points than this cannot hold a graspable object plus its support.
+MIN_POINTS = 10
+
+
+@dataclass
+class Workspace:
+    """An axis-aligned box, metres, in the world frame when a camera pose is given, else the
+    cloud frame."""
+
+    lower: np.ndarray  # (3,)
+    upper: np.ndarray  # (3,)
+
+    @classmethod
+    def from_bounds(cls, lower, upper) -> Workspace:
+        lo = np.asarray(lower, np.float64).reshape(-1)
+        hi = np.asarray(upper, np.float64).reshape(-1)
+        if lo.shape != (3,) or hi.shape != (3,):
+            raise InvalidParameterError("workspace bounds must be two 3-vectors [x, y, z] (m)")
+        if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+            raise InvalidParameterError("workspace bounds must be finite")
+        if np.any(lo >= hi):
+            raise InvalidParameterError(
+                f"workspace is empty or inverted: min {lo.tolist()} must be < max {hi.tolist()}"
+            )
+        return cls(lo, hi)
+
+
+@dataclass
+class SceneCloud:
+    """The preprocessed scene. N voxel points, R raw points kept after cropping."""
+
+    points: np.ndarray  # (N,3) float32 voxel centroids
+    normals: np.ndarray  # (N,3) float32 unit, pointing toward the camera
+    on_plane: np.ndarray  # (N,) bool, inlier of the support plane
+    plane: np.ndarray | None  # (4,) float64 [a,b,c,d], unit normal toward the camera, or None
+    raw_points: np.ndarray  # (R,3) float32 finite, cropped input points
+    raw_voxel: np.ndarray  # (R,) int64 index of each raw point's voxel in `points`
+    camera_position: np.ndarray  # (3,) camera origin in the cloud frame
+    up: np.ndarray | None  # (3,) world up in the cloud frame when the camera pose is known
+    tree: cKDTree  # over `points`
+    voxel_size: float
+
+    def raw_points_in_voxels(self, voxel_index: np.ndarray) -> np.ndarray:
+        """(R',3) raw points of the given voxels: the observed points an exact check must see."""
+        order, starts = self._raw_order()
+        voxel_index = np.unique(np.asarray(voxel_index, np.int64))
+        lo, hi = starts[voxel_index], starts[voxel_index + 1]
+        if len(voxel_index) == 0:
+            return np.zeros((0, 3), np.float32)
+        counts = hi - lo
+        # Concatenate the ranges [lo, hi) without a Python loop.
+        offsets = np.repeat(lo - np.concatenate([[0], np.cumsum(counts)[:-1]]), counts)
+        idx = np.arange(counts.sum()) + offsets
+        return self.raw_points[order[idx]]
+
+    def _raw_order(self) -> tuple[np.ndarray, np.ndarray]:
+        if not hasattr(self, "_order"):
+            order = np.argsort(self.raw_voxel, kind="stable")
+            counts = np.bincount(self.raw_voxel, minlength=len(self.points))
+            self._order = order
+            self._starts = np.concatenate([[0], np.cumsum(counts)])
+        return self._order, self._starts
+
+
+def validate_cloud(points) -> np.ndarray:
+    """Check a cloud's shape and values.
+
+    points: array-like (N,3) metres. Returns (N,3) float32. Raises InvalidCloudError for a wrong
+    shape, an empty or too small cloud, or any NaN/Inf value (a camera marks no-return pixels
+    with NaN; the client must drop them, silently guessing would hide a broken driver).
+    """
+    try:
+        arr = np.asarray(points, dtype=np.float32)
+    except (TypeError, ValueError) as exc:
+        raise InvalidCloudError(f"cloud points are not numeric: {exc}") from None
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise InvalidCloudError(f"cloud points must have shape (N, 3); got {tuple(arr.shape)}")
+    if arr.shape[0] < MIN_POINTS:
+        raise InvalidCloudError(
+            f"cloud has {arr.shape[0]} points; at least {MIN_POINTS} are needed"
+        )
+    bad = ~np.isfinite(arr).all(axis=1)
+    if bad.any():
+        raise InvalidCloudError(
+            f"cloud has {int(bad.sum())} points with NaN or Inf coordinates "
+            f"(first at row {int(np.argmax(bad))}); drop invalid depth pixels before sending"
+        )
+    if np.abs(arr).max() > 100.0:
+        raise InvalidCloudError("cloud coordinates exceed 100 m: points must be in metres")
+    return arr
+
+
+def validate_pose(pose, name: str = "camera_pose") -> np.ndarray:
+    """(4,4) float64 rigid transform, or InvalidParameterError (not finite, not rigid)."""
+    try:
+        T = np.asarray(pose, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f"{name} must be a 4x4 numeric matrix") from None
+    if T.shape != (4, 4) or not np.isfinite(T).all():
+        raise InvalidParameterError(f"{name} must be a finite 4x4 matrix; got shape {T.shape}")
+    R = T[:3, :3]
+    if (
+        not np.allclose(R @ R.T, np.eye(3), atol=1e-3)
+        or abs(np.linalg.det(R) - 1) > 1e-3
+        or not np.allclose(T[3], [0, 0, 0, 1], atol=1e-6)
+    ):
+        raise InvalidParameterError(f"{name} is not a rigid transform (rotation must be proper)")
+    return T
+
+
+def crop(points: np.ndarray, workspace: Workspace | None, camera_pose: np.ndarray | None):
+    """Indices (R,) of points inside the workspace (world frame if camera_pose, else cloud)."""
+    if workspace is None:
+        return np.arange(len(points))
+    p = points
+    if camera_pose is not None:
+        p = points @ camera_pose[:3, :3].T.astype(np.float32) + camera_pose[:3, 3].astype(
+            np.float32
+        )
+    inside = np.all((p >= workspace.lower) & (p <= workspace.upper), axis=1)
+    idx = np.flatnonzero(inside)
+    if len(idx) < MIN_POINTS:
+        raise EmptyWorkspaceError(
+            f"only {len(idx)} of {len(points)} points lie inside the workspace "
+            f"{workspace.lower.tolist()}..{workspace.upper.tolist()}"
+        )
+    return idx
+
+
+def voxel_downsample(points: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
+    """Voxel-grid downsampling that keeps the point → voxel map.
+
+    points: (R,3) float32 metres. Returns centroids (N,3) float32 and voxel index (R,) int64.
+    Open3D's voxel_down_sample drops the map, which the exact collision check needs.
+    """
+    keys = np.floor(points / voxel_size).astype(np.int64)
+    keys -= keys.min(axis=0)
+    dims = keys.max(axis=0) + 1
+    flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
+    _, inverse, counts = np.unique(flat, return_inverse=True, return_counts=True)
+    sums = np.stack([np.bincount(inverse, weights=points[:, k]) for k in range(3)], axis=1)
+    return (sums / counts[:, None]).astype(np.float32), inverse.astype(np.int64)
+
+
+def estimate_normals(
+    points: np.ndarray, camera_position: np.ndarray, radius: float = 0.015, max_nn: int = 24
+) -> np.ndarray:
+    """(N,3) float32 unit normals by local PCA (Open3D), flipped to face the camera."""
+    pcd = o3d.t.geometry.PointCloud(o3d.core.Tensor(np.ascontiguousarray(points)))
+    pcd.estimate_normals(max_nn=max_nn, radius=radius)
+    n = pcd.point.normals.numpy().astype(np.float32)
+    norm = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.where(norm > 1e-6, n / np.maximum(norm, 1e-6), np.float32([0, 0, 1]))
+    flip = np.einsum("ij,ij->i", n, camera_position[None] - points) < 0
+    n[flip] *= -1
+    return n
+
+
+def fit_support_plane(
+    points: np.ndarray,
+    camera_position: np.ndarray,
+    up: np.ndarray | None,
+    rng: np.random.Generator,
+    threshold: float = 0.006,
+    min_fraction: float = 0.15,
+    max_tilt: float = np.deg2rad(25.0),
+) -> np.ndarray | None:
+    """The support plane [a,b,c,d] (unit normal toward the camera) or None.
+
+    points: (N,3) voxel points. RANSAC (Open3D) on a subsample for speed. With a known world up
+    the plane must be roughly horizontal, so a wall or a large box face is not taken for the
+    table. A plane holding fewer than `min_fraction` of the points is not a support (an object
+    held in a hand, a handover).
+    """
+    sample = points
+    if len(points) > 6000:
+        sample = points[rng.choice(len(points), 6000, replace=False)]
+    pcd = o3d.t.geometry.PointCloud(o3d.core.Tensor(np.ascontiguousarray(sample)))
+    remaining = pcd
+    for _ in range(3):
+        if len(remaining.point.positions) < 3 * MIN_POINTS:
+            return None
+        o3d.utility.random.seed(int(rng.integers(1 << 30)))
+        plane, inliers = remaining.segment_plane(
+            distance_threshold=threshold, ransac_n=3, num_iterations=200
+        )
+        plane = plane.numpy().astype(np.float64)
+        n_in = len(inliers.numpy())
+        if n_in < min_fraction * len(sample):
+            return None
+        plane /= np.linalg.norm(plane[:3])
+        if plane[:3] @ camera_position + plane[3] < 0:
+            plane = -plane
+        if up is None or np.arccos(np.clip(plane[:3] @ up, -1, 1)) <= max_tilt:
+            return _refine_plane(points, plane, threshold)
+        remaining = remaining.select_by_index(inliers, invert=True)
+    return None
+
+
+def _refine_plane(points: np.ndarray, plane: np.ndarray, threshold: float) -> np.ndarray:
+    """Least-squares refit on all inliers, so the plane height is not one RANSAC sample's."""
+    d = points @ plane[:3] + plane[3]
+    inl = points[np.abs(d) < threshold].astype(np.float64)
+    if len(inl) < 3:
+        return plane
+    c = inl.mean(axis=0)
+    _, _, vt = np.linalg.svd(inl - c, full_matrices=False)
+    n = vt[2] * np.sign(vt[2] @ plane[:3])
+    return np.concatenate([n, [-n @ c]])
+
+
+def preprocess(
+    points,
+    *,
+    camera_pose=None,
+    workspace: Workspace | None = None,
+    voxel_size: float = 0.005,
+    rng: np.random.Generator | None = None,
+) -> SceneCloud:
+    """Validate, crop, downsample and analyse one camera cloud.
+
+    points: (N,3) metres in the camera frame (the camera sits at the origin). camera_pose:
+    optional (4,4) camera → world; it fixes world up and the frame of the workspace.
+    """
+    rng = rng or np.random.default_rng(0)
+    pts = validate_cloud(points)
+    T = validate_pose(camera_pose) if camera_pose is not None else None
+    keep = crop(pts, workspace, T)
+    raw = pts[keep] if len(keep) < len(pts) else pts
+    vox, raw_voxel = voxel_downsample(raw, voxel_size)
+    if len(vox) < MIN_POINTS:
+        raise InvalidCloudError(
+            f"the cloud covers only {len(vox)} voxels of {voxel_size * 1000:.0f} mm; "
+            "it is too small to hold a graspable object"
+        )
+    cam = np.zeros(3, np.float32)
+    up = None if T is None else T[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    normals = estimate_normals(vox, cam)
+    plane = fit_support_plane(vox, cam, up, rng)
+    if plane is not None:
+        on_plane = np.abs(vox @ plane[:3].astype(np.float32) + np.float32(plane[3])) < 0.006
+        # On the table itself PCA normals are reliable; replace them with the plane's exact one
+        # so the representation does not see noise-tilted contacts at object bases.
+        normals[on_plane] = plane[:3].astype(np.float32)
+    else:
+        on_plane = np.zeros(len(vox), bool)
+    return SceneCloud(
+        points=vox,
+        normals=normals,
+        on_plane=on_plane,
+        plane=plane,
+        raw_points=raw,
+        raw_voxel=raw_voxel,
+        camera_position=cam,
+        up=up,
+        tree=cKDTree(vox),
+        voxel_size=voxel_size,
+    )
+
+
+def object_points_mask(scene: SceneCloud, min_height: float = 0.004) -> np.ndarray:
+    """(N,) bool: voxel points that may belong to objects (off the plane, above it)."""
+    if scene.plane is None:
+        return np.ones(len(scene.points), bool)
+    h = scene.points @ scene.plane[:3].astype(np.float32) + np.float32(scene.plane[3])
+    return (~scene.on_plane) & (h > min_height)
+
+
+def select_seeds(scene: SceneCloud, num_seeds: int, rng: np.random.Generator) -> np.ndarray:
+    """(M,) int64 indices of grasp points: uniform over object voxels (already a uniform grid).
+
+    Isolated voxels (fewer than 4 neighbours within 1.5 cm) are sensor speckle, not surfaces.
+    """
+    cand = np.flatnonzero(object_points_mask(scene))
+    if len(cand) == 0:
+        return cand.astype(np.int64)
+    counts = scene.tree.query_ball_point(scene.points[cand], r=0.015, return_length=True, workers=2)
+    cand = cand[counts >= 5]
+    if len(cand) > num_seeds:
+        cand = np.sort(rng.choice(cand, num_seeds, replace=False))
+    return cand.astype(np.int64)

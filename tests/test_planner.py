@@ -1,0 +1,175 @@
+"""The planner end to end on synthetic clutter, checked against the scenes' true geometry."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from multigrasp.errors import (
+    EmptyWorkspaceError,
+    InvalidCloudError,
+    InvalidParameterError,
+    UnknownGraspTypeError,
+    UnknownHandError,
+)
+from multigrasp.service import collision
+from multigrasp.service.cli import main as cli_main
+from multigrasp.service.planner import Planner
+from multigrasp.service.response import plan_response
+from multigrasp.sim.scenes import make_scene
+
+
+@pytest.fixture(scope="module")
+def planner() -> Planner:
+    return Planner()
+
+
+def _scene(seed: int, n: int):
+    scene = make_scene(seed=seed, num_objects=n)
+    return scene, scene.render(np.random.default_rng(seed))
+
+
+# Exact point-to-primitive signed distances, written independently of the planner's check.
+def _capsule_depth(p: np.ndarray, a: np.ndarray, b: np.ndarray, r: float) -> np.ndarray:
+    ab = b - a
+    t = np.clip(((p - a) @ ab) / max(ab @ ab, 1e-12), 0, 1)
+    return r - np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
+
+
+def _box_depth(p: np.ndarray, c: np.ndarray, R: np.ndarray, h: np.ndarray) -> np.ndarray:
+    local = np.abs((p - c) @ R)
+    q = local - h
+    outside = np.linalg.norm(np.maximum(q, 0), axis=1)
+    inside = np.minimum(q.max(axis=1), 0)
+    return -(outside + inside)
+
+
+def _max_penetration(prim: dict, k: int, pts: np.ndarray) -> float:
+    depth = [
+        _capsule_depth(pts, a, b, r)
+        for a, b, r in zip(prim["cap_a"][k], prim["cap_b"][k], prim["cap_r"], strict=True)
+    ]
+    depth += [
+        _box_depth(pts, c, R, h)
+        for c, R, h in zip(prim["box_c"][k], prim["box_R"][k], prim["box_h"], strict=True)
+    ]
+    return float(np.max(depth))
+
+
+@pytest.mark.parametrize("seed,n", [(1, 3), (2, 5), (3, 7)])
+def test_clutter_grasps_are_valid(planner: Planner, seed: int, n: int):
+    scene, cloud = _scene(seed, n)
+    res = planner.plan(cloud.points, top_k=20, seed=0)
+    g, hand = res.grasps, res.hand
+    assert len(g) >= 10, f"only {len(g)} grasps on a {n}-object scene"
+    assert g.collision_free.all()
+    # Ranked.
+    assert np.all(np.diff(g.score) <= 1e-6)
+    # Proper rotations, widths in range.
+    assert np.allclose(np.linalg.det(g.rotation), 1, atol=1e-4)
+    assert np.allclose(g.rotation.transpose(0, 2, 1) @ g.rotation, np.eye(3), atol=1e-4)
+    assert np.all((g.width >= 0) & (g.width <= hand.max_width + 1e-6))
+    prim = collision.posed_primitives(hand, g.q_preshape, g.wrist)
+    plane = scene.table_plane_camera()
+    meshes = trimesh.util.concatenate(scene.meshes_camera())
+    _, surf_dist, _ = trimesh.proximity.closest_point(meshes, g.translation.astype(np.float64))
+    for k in range(len(g)):
+        # No observed point more than 2 mm inside the posed hand.
+        assert _max_penetration(prim, k, cloud.points) <= 0.002
+        # Nothing below the support plane.
+        n_, d_ = np.asarray(plane[:3]), float(plane[3])
+        cap_low = np.minimum(prim["cap_a"][k] @ n_, prim["cap_b"][k] @ n_) + d_ - prim["cap_r"]
+        assert cap_low.min() >= -0.001
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        for c, R, h in zip(prim["box_c"][k], prim["box_R"][k], prim["box_h"], strict=True):
+            assert ((c + (corners * h) @ R.T) @ n_ + d_).min() >= -0.001
+    # Every grasp point is on an object.
+    assert surf_dist.max() <= 0.015
+
+
+def test_deterministic_under_seed(planner: Planner):
+    _, cloud = _scene(4, 4)
+    a = planner.plan(cloud.points, seed=3)
+    b = planner.plan(cloud.points, seed=3)
+    assert np.array_equal(a.grasps.translation, b.grasps.translation)
+    assert np.array_equal(a.grasps.type_index, b.grasps.type_index)
+
+
+def test_explore_mode_and_type_filter(planner: Planner):
+    _, cloud = _scene(5, 4)
+    res = planner.plan(cloud.points, mode="explore", seed=1, top_k=10)
+    assert res.models["ranking"] == "explore"
+    assert len(res.grasps) > 0 and res.grasps.collision_free.all()
+    names = [res.hand.grasp_types[0].name, res.hand.grasp_types[5].name]
+    res2 = planner.plan(cloud.points, grasp_types=names, seed=1)
+    assert set(res2.grasps.type_index.tolist()) <= {0, 5}
+
+
+def test_prior_is_declared_and_augment_runs(planner: Planner):
+    _, cloud = _scene(6, 3)
+    res = planner.plan(cloud.points, augment=2, seed=0, top_k=5)
+    assert res.models["ranking"] in ("antipodal-prior", "decision-model")
+    assert len(res.grasps) > 0
+    body = plan_response(res, include_geometry=True)
+    g0 = body["grasps"][0]
+    for key in (
+        "rank", "score", "antipodal_score", "grasp_type", "grasp_type_index", "angle_index",
+        "depth_index", "width", "depth", "grasp_pose", "hand_pose", "pregrasp_hand_pose",
+        "posture", "collision_free", "representation", "geometry",
+    ):
+        assert key in g0
+    assert {"type"} <= set(g0["geometry"][0]) and g0["geometry"][0]["type"] in ("capsule", "box")
+    assert np.asarray(g0["representation"]).shape == (12, 5, 2)
+    json.dumps(body)
+
+
+def test_collision_check_off_is_reported(planner: Planner):
+    _, cloud = _scene(7, 3)
+    res = planner.plan(cloud.points, collision_check=False, seed=0)
+    assert len(res.grasps) > 0
+    assert not res.grasps.collision_free.any()
+
+
+def test_bad_input_raises_specific_errors(planner: Planner):
+    _, cloud = _scene(8, 3)
+    pts = cloud.points
+    with pytest.raises(InvalidCloudError):
+        planner.plan(np.zeros((0, 3)))
+    with pytest.raises(InvalidCloudError):
+        planner.plan(np.zeros((100, 2)))
+    bad = pts.copy()
+    bad[10, 1] = np.nan
+    with pytest.raises(InvalidCloudError, match="NaN"):
+        planner.plan(bad)
+    bad[10, 1] = np.inf
+    with pytest.raises(InvalidCloudError):
+        planner.plan(bad)
+    with pytest.raises(EmptyWorkspaceError):
+        planner.plan(pts, workspace={"min": [5, 5, 5], "max": [6, 6, 6]})
+    with pytest.raises(InvalidParameterError):
+        planner.plan(pts, workspace={"min": [1, 1, 1], "max": [0, 0, 0]})
+    with pytest.raises(UnknownGraspTypeError):
+        planner.plan(pts, grasp_types=["no_such_type"])
+    with pytest.raises(UnknownHandError):
+        planner.plan(pts, hand="no_such_hand")
+    with pytest.raises(InvalidParameterError):
+        planner.plan(pts, top_k=0)
+    with pytest.raises(InvalidParameterError):
+        planner.plan(pts, camera_pose=np.ones((4, 4)))
+
+
+def test_cli_json_and_table(tmp_path, capsys):
+    _, cloud = _scene(9, 3)
+    path = tmp_path / "cloud.npy"
+    np.save(path, cloud.points)
+    assert cli_main(["plan", str(path), "--json", "--top-k", "3", "--seed", "0"]) == 0
+    body = json.loads(capsys.readouterr().out)
+    assert set(body) >= {"grasps", "timing_ms", "models"}
+    assert "collision" in body["timing_ms"] and "total" in body["timing_ms"]
+    assert cli_main(["plan", str(path), "--top-k", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "rank" in out and "ms" in out
+    assert cli_main(["plan", str(tmp_path / "missing.npy")]) == 2

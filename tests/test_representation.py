@@ -1,0 +1,224 @@
+"""Analytic circular antipodal representation on shapes with known answers (DESIGN §5)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+from multigrasp.models.representation import (
+    DEPTHS,
+    NUM_ANGLES,
+    AnalyticRepresentation,
+    Representation,
+    grasp_rotation,
+)
+
+from multigrasp.errors import InvalidCloudError
+
+TOP = np.array([0.0, 0.0, 1.0])
+
+
+def surface(mesh: trimesh.Trimesh, count: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Evenly sampled surface points (metres) and their outward face normals."""
+    pts, faces = trimesh.sample.sample_surface_even(mesh, count, seed=seed)
+    return pts.astype(np.float32), mesh.face_normals[faces].astype(np.float32)
+
+
+def with_seed(pts, nrm, seed_point, seed_normal=TOP):
+    """Prepend the seed so it is index 0."""
+    p = np.vstack([np.asarray(seed_point, np.float32)[None], pts])
+    n = np.vstack([np.asarray(seed_normal, np.float32)[None], nrm])
+    return p, n
+
+
+def closing_angle(rep: Representation, axis) -> int:
+    """Index of the angle whose closing (y) axis is most aligned with ``axis``."""
+    y = rep.rotations()[0][:, :, 1]
+    return int(np.argmax(np.abs(y @ np.asarray(axis, np.float64))))
+
+
+def best_over_depth(rep: Representation) -> np.ndarray:
+    return rep.scores[0].max(axis=1)  # (A,)
+
+
+@pytest.fixture(scope="module")
+def complete_model():
+    # Complete (all-around) test clouds are denser than a partial view: widen the neighbour list.
+    return AnalyticRepresentation(max_neighbours=512)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return AnalyticRepresentation()
+
+
+@pytest.fixture(scope="module")
+def box_rep(complete_model):
+    box = trimesh.creation.box((0.05, 0.08, 0.06))
+    p, n = with_seed(*surface(box, 8000), [0, 0, 0.03])
+    return complete_model.represent(p, n, np.array([0]))
+
+
+def test_shapes_and_dtypes(box_rep):
+    a, d = NUM_ANGLES, len(DEPTHS)
+    assert box_rep.scores.shape == (1, a, d) and box_rep.scores.dtype == np.float32
+    assert box_rep.widths.shape == (1, a, d) and box_rep.widths.dtype == np.float32
+    assert box_rep.points.shape == (1, 3) and box_rep.views.shape == (1, 3)
+    assert box_rep.seed_index.dtype == np.int64
+    np.testing.assert_allclose(box_rep.angles, np.arange(a) * np.pi / a, atol=1e-6)
+    np.testing.assert_allclose(box_rep.depths, DEPTHS)
+    assert np.all((box_rep.scores >= 0) & (box_rep.scores <= 1))
+    assert np.all(box_rep.widths <= box_rep.max_width + 1e-6)
+    feats = box_rep.features()
+    assert feats.shape == (1, a, d, 2) and feats.dtype == np.float32
+    np.testing.assert_allclose(feats[..., 1], box_rep.widths / box_rep.max_width)
+    assert len(box_rep.subset(np.array([0, 0]))) == 2
+
+
+def test_rotations_are_proper_with_view_as_x(box_rep):
+    rots = box_rep.rotations()
+    assert rots.shape == (1, NUM_ANGLES, 3, 3)
+    np.testing.assert_allclose(np.linalg.det(rots), 1.0, atol=1e-5)
+    eye = np.einsum("maji,majk->maik", rots, rots)
+    np.testing.assert_allclose(eye, np.broadcast_to(np.eye(3), eye.shape), atol=1e-5)
+    np.testing.assert_allclose(rots[0, :, :, 0], np.repeat(box_rep.views, NUM_ANGLES, 0), atol=1e-6)
+    one = box_rep.rotations(np.array([3]))
+    np.testing.assert_allclose(one[0], rots[0, 3], atol=1e-6)
+
+
+def _viewpoint_params_to_matrix(towards, angle):
+    """graspnetAPI's reference implementation."""
+    axis_x = towards
+    axis_y = np.array([-axis_x[1], axis_x[0], 0])
+    if np.linalg.norm(axis_y) == 0:
+        axis_y = np.array([0, 1, 0])
+    axis_x = axis_x / np.linalg.norm(axis_x)
+    axis_y = axis_y / np.linalg.norm(axis_y)
+    axis_z = np.cross(axis_x, axis_y)
+    r1 = np.array(
+        [[1, 0, 0], [0, np.cos(angle), -np.sin(angle)], [0, np.sin(angle), np.cos(angle)]]
+    )
+    r2 = np.c_[axis_x, np.c_[axis_y, axis_z]]
+    return r2.dot(r1)
+
+
+def test_grasp_rotation_matches_graspnet():
+    rng = np.random.default_rng(1)
+    views = np.vstack([rng.normal(size=(20, 3)), [[0, 0, 1.0], [0, 0, -1.0]]])
+    angles = rng.uniform(0, np.pi, len(views))
+    got = grasp_rotation(views, angles)
+    want = np.stack([_viewpoint_params_to_matrix(v, a) for v, a in zip(views, angles, strict=True)])
+    np.testing.assert_allclose(got, want, atol=1e-6)
+
+
+def test_box_across_side_faces(box_rep):
+    aligned = closing_angle(box_rep, [1, 0, 0])  # across the 5 cm faces
+    diagonal = (aligned + NUM_ANGLES // 4) % NUM_ANGLES  # 45° off
+    best = best_over_depth(box_rep)
+    assert best[aligned] >= 0.9
+    assert best[diagonal] <= 0.5
+    assert np.all(box_rep.scores[0, aligned, :2] >= 0.9)
+    np.testing.assert_allclose(box_rep.widths[0, aligned], 0.05, atol=0.01)
+    along = closing_angle(box_rep, [0, 1, 0])
+    np.testing.assert_allclose(box_rep.widths[0, along, 0], 0.08, atol=0.01)
+
+
+def test_box_wider_than_max_width_is_infeasible(complete_model):
+    box = trimesh.creation.box((0.14, 0.05, 0.05))
+    p, n = with_seed(*surface(box, 8000), [0, 0, 0.025])
+    rep = complete_model.represent(p, n, np.array([0]))
+    wide = closing_angle(rep, [1, 0, 0])
+    assert np.all(rep.scores[0, wide] == 0)
+    assert np.all(rep.widths[0, wide] == pytest.approx(rep.max_width))
+    assert best_over_depth(rep)[closing_angle(rep, [0, 1, 0])] >= 0.9
+
+
+def test_sphere_high_at_every_angle(complete_model):
+    sphere = trimesh.creation.icosphere(subdivisions=4, radius=0.03)
+    p, n = with_seed(*surface(sphere, 6000), [0, 0, 0.03])
+    rep = complete_model.represent(p, n, np.array([0]))
+    assert np.all(best_over_depth(rep) >= 0.7)
+    # At the equator (depth 3 cm) the width is the diameter.
+    np.testing.assert_allclose(rep.widths[0, :, 2], 0.06, atol=0.01)
+
+
+def test_isolated_point_is_zero(model):
+    box = trimesh.creation.box((0.05, 0.05, 0.05))
+    pts, nrm = surface(box, 3000)
+    p, n = with_seed(pts + np.float32([0.5, 0, 0]), nrm, [0, 0, 0])
+    rep = model.represent(p, n, np.array([0]))
+    assert np.all(rep.scores == 0)
+
+
+def test_wedge_apex_is_near_zero(model):
+    # A roof with a 120° apex seen from above: the fingers slide off its 30° faces.
+    half, rise, length = 0.04, 0.04 * np.tan(np.deg2rad(30)), 0.2
+    prism = trimesh.creation.extrude_polygon(
+        trimesh.path.polygons.Polygon([(-half, 0), (half, 0), (0, rise)]), length
+    )
+    prism.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
+    prism.apply_translation([0, length / 2, 0])
+    pts, nrm = surface(prism, 12000)
+    seen = nrm[:, 2] > 0.1
+    p, n = with_seed(pts[seen], nrm[seen], [0, 0, rise], TOP)
+    rep = model.represent(p, n, np.array([0]))
+    assert rep.scores.max() <= 0.15
+
+
+def test_partial_box_top_face_only(model):
+    box = trimesh.creation.box((0.05, 0.08, 0.06))
+    pts, nrm = surface(box, 10000)
+    top = pts[:, 2] > 0.0299
+    p, n = with_seed(pts[top], nrm[top], [0, 0, 0.03])
+    rep = model.represent(p, n, np.array([0]))
+    narrow = closing_angle(rep, [1, 0, 0])
+    assert best_over_depth(rep)[narrow] >= 0.9
+    np.testing.assert_allclose(rep.widths[0, narrow, 0], 0.05, atol=0.01)
+
+
+def test_partial_cylinder_upper_half(model):
+    cyl = trimesh.creation.cylinder(radius=0.025, height=0.15)
+    cyl.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
+    pts, nrm = surface(cyl, 10000)
+    seen = nrm[:, 2] >= -0.05  # what an overhead camera sees
+    p, n = with_seed(pts[seen], nrm[seen], [0, 0, 0.025])
+    rep = model.represent(p, n, np.array([0]))
+    across = closing_angle(rep, [1, 0, 0])
+    assert best_over_depth(rep)[across] >= 0.8
+    along = closing_angle(rep, [0, 1, 0])
+    assert np.all(rep.scores[0, along] == 0)  # 15 cm long: wider than the hand
+
+
+def test_many_seeds_deterministic(model):
+    box = trimesh.creation.box((0.05, 0.08, 0.06))
+    pts, nrm = surface(box, 6000)
+    keep = nrm[:, 2] > -0.5
+    pts, nrm = pts[keep], nrm[keep]
+    seeds = np.arange(0, len(pts), 37)
+    first = model.represent(pts, nrm, seeds)
+    second = model.represent(pts, nrm, seeds)
+    assert len(first) == len(seeds)
+    np.testing.assert_array_equal(first.scores, second.scores)
+    np.testing.assert_array_equal(first.widths, second.widths)
+    np.testing.assert_array_equal(first.seed_index, seeds)
+    np.testing.assert_allclose(np.linalg.norm(first.views, axis=1), 1.0, atol=1e-5)
+
+
+def test_empty_seed_list(model):
+    rep = model.represent(np.zeros((4, 3)), np.tile(TOP, (4, 1)), np.zeros(0, np.int64))
+    assert rep.scores.shape == (0, NUM_ANGLES, len(DEPTHS))
+
+
+@pytest.mark.parametrize(
+    "points, normals, seeds",
+    [
+        (np.zeros((0, 3)), np.zeros((0, 3)), np.array([0])),
+        (np.zeros((5, 2)), np.zeros((5, 2)), np.array([0])),
+        (np.full((5, 3), np.nan), np.tile(TOP, (5, 1)), np.array([0])),
+        (np.zeros((5, 3)), np.tile(TOP, (5, 1)), np.array([7])),
+        (np.zeros((5, 3)), np.tile(TOP, (4, 1)), np.array([0])),
+    ],
+)
+def test_invalid_input(model, points, normals, seeds):
+    with pytest.raises(InvalidCloudError):
+        model.represent(points, normals, seeds)
