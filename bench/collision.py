@@ -33,7 +33,7 @@ def hand_mesh(prim: dict, k: int) -> o3d.geometry.TriangleMesh:
         h = float(np.linalg.norm(b - a))
         cap = trimesh.creation.capsule(height=max(h, 1e-4), radius=float(r), count=[8, 8])
         T = np.eye(4)
-        T[:3, :3] = collision._rotation_z_to(b - a)
+        T[:3, :3] = collision._rotations_z_to((b - a)[None])[0]
         T[:3, 3] = (a + b) / 2
         cap.apply_transform(T)
         parts.append(cap)

@@ -1,1 +1,29 @@
-"""multigrasp.client."""
+"""multigrasp.client: the thin SDK of the grasp service (httpx + numpy + pydantic only).
+
+``GraspClient`` / ``AsyncGraspClient`` send clouds as base64 float32 and return a
+``GraspSet``; ``record_trial`` posts an executed grasp's outcome back. Robot adapters live in
+``multigrasp.client.robots`` (imported separately).
+"""
+
+from ._builder import RequestBuilder, RetryPolicy, encode_points
+from ._client import AsyncGraspClient, GraspClient
+from .errors import ApiError, MultigraspClientError, TimeoutError, TransportError
+from .types import Grasp, GraspSet, HandSummary, Pose, Posture, TrialReceipt
+
+__all__ = [
+    "ApiError",
+    "AsyncGraspClient",
+    "Grasp",
+    "GraspClient",
+    "GraspSet",
+    "HandSummary",
+    "MultigraspClientError",
+    "Pose",
+    "Posture",
+    "RequestBuilder",
+    "RetryPolicy",
+    "TimeoutError",
+    "TransportError",
+    "TrialReceipt",
+    "encode_points",
+]

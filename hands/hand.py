@@ -29,6 +29,21 @@ from .taxonomy import GraspType, grasp_types, type_index
 #: Sphere-cover tolerance: no sphere point lies farther than this outside the hand (m).
 COVER_TOLERANCE = 0.0019
 _TABLE_SIZE = 401  # samples of the opening parameter per type; interpolation error << 0.1 mm
+#: Top-down clearance model (see ``Hand._build_clearance``): the object's top surface lies this
+#: far (m) above the grasp point's level x = 0 at most, i.e. the hand must stay at x <= -TOP_GAP
+#: over the object's footprint |y| <= width/2, and the palm everywhere.
+TOP_GAP = 0.005
+#: Safety margin (m) on the largest feasible depth, for table interpolation and sampling.
+DEPTH_MARGIN = 0.001
+_N_ROLL = 60  # roll angles about the closing line tried per candidate (6 degrees apart)
+_ROLL_STEP = 2.0 * math.pi / _N_ROLL
+_DEPTH_CAP = 0.06  # depth (m) beyond which more clearance earns nothing: then prefer the tilt
+_N_TUCK = 7  # postures tried for the fingers outside a type's set (open .. fully curled)
+_WIDTH_STEP = 0.001  # object-width step (m) of the per-type pre-shape table
+_N_SPLIT = 29  # thumb / finger opening samples of the candidate pre-shapes (a grid)
+_MAX_EXTRA = 0.02  # the pre-shape may open up to this much (m) wider than width + clearance
+_N_EXTRA = 3  # object widths each candidate is evaluated at (ap - clearance - 0 .. _MAX_EXTRA)
+_SAMPLE = 0.0025  # spacing (m) of the samples along capsule axes / across box mid-planes
 
 
 @dataclass
@@ -40,13 +55,26 @@ class GraspConfiguration:
         q_grasp: (K, J) rad, the closing posture (aimed ``closing_overlap`` below the width,
             i.e. closed past contact, for a force-limited controller or the simulator).
         wrist_in_grasp: (K, 4, 4) the wrist frame expressed in the grasp frame.
-        feasible: (K,) bool, width + clearance lies within what the type can open / close to.
+        feasible: (K,) bool, width + clearance lies within what the type can open / close to
+            **and** the pre-shaped hand, rolled about the closing line to its best angle, keeps
+            clear of a flat-topped object of that width at that depth: nothing but the contact
+            fingers' pads within the slab |y| <= width/2, x in [-TOP_GAP, depth] (grasp frame),
+            and the palm, the wrist and the tucked unused fingers at x <= -TOP_GAP. A False from
+            the second part is a grasp no flat-topped object admits; on curved objects the
+            planner's collision check still decides the rest.
+        max_depth: (K,) m, the deepest contact depth (x) at which that clearance holds for this
+            type and width (minus a 1 mm margin); -inf where the width itself is infeasible.
+        roll: (K,) rad, the chosen rotation of the hand about the closing line (grasp y), from
+            the reference orientation in which the wrist +z axis lies in the grasp x-y plane
+            with positive x.
     """
 
     q_preshape: np.ndarray
     q_grasp: np.ndarray
     wrist_in_grasp: np.ndarray
     feasible: np.ndarray
+    max_depth: np.ndarray | None = None
+    roll: np.ndarray | None = None
 
 
 def _capsule_spheres(a: np.ndarray, b: np.ndarray, r: float, tol: float):
@@ -257,6 +285,16 @@ class Hand:
         f_w = np.zeros((C, F))
         f_pad = np.zeros(C)
         rot = ji.get(p.thumb_rotation_joint) if p.thumb_rotation_joint else None
+        unused = np.zeros((C, J), bool)  # actuated joints of the fingers outside each type's set
+        for c, g in enumerate(self.grasp_types):
+            for f in p.fingers:
+                if f.name in g.fingers:
+                    continue
+                for ln in f.links:
+                    j = link_joint.get(ln)
+                    if j is not None and ch.actuated[j] and j != rot:
+                        unused[c, j] = True
+        self._unused = unused
         for c, (g, spec) in enumerate(zip(self.grasp_types, p.grasp_types, strict=True)):
             for fn in g.fingers:
                 for ln in fingers[fn].links:
@@ -300,6 +338,228 @@ class Hand:
         self.type_width_range = np.stack(
             [ap[np.arange(C), lo] - self.clearance, ap.max(1) - self.clearance], 1
         ).astype(np.float32)
+        self._build_clearance()
+
+    def _closing_frame(self, T: np.ndarray, c: np.ndarray):
+        """Contact midpoint (K, 3), closing axis y (K, 3) and the reference approach x0 (K, 3):
+        the wrist +z projected normal to y (the roll origin), all in the wrist frame."""
+        pt, pf = self._contacts_axis(T, c)
+        y = (pf - pt) / np.linalg.norm(pf - pt, axis=1, keepdims=True)
+        mid = 0.5 * (pt + pf) + 0.5 * (self._t_pad[c] - self._f_pad[c])[:, None] * y
+        x0 = np.array([0.0, 0.0, 1.0]) - y[:, 2:3] * y
+        n = np.linalg.norm(x0, axis=1, keepdims=True)
+        alt = np.array([1.0, 0.0, 0.0]) - y[:, 0:1] * y  # y along the wrist z: use +x instead
+        x0 = np.where(
+            n > 1e-6, x0 / np.maximum(n, 1e-12), alt / np.linalg.norm(alt, axis=1)[:, None]
+        )
+        return mid, y, x0
+
+    def _samples(self, links: set[int], dense: bool):
+        """Ball samples (link (N,), centre in the link frame (N, 3), radius (N,)) of the links'
+        primitives. Dense: along capsule axes and across box mid-planes every ``_SAMPLE`` m (the
+        union of the balls is the primitive, boxes with rounded rims); otherwise only the
+        extreme points (capsule ends, mid-plane corners), enough for a linear maximum."""
+        lk, pts, rad = [], [], []
+        for k in range(len(self._cap_link)):
+            if self._cap_link[k] not in links:
+                continue
+            a, b = self._cap_a[k], self._cap_b[k]
+            n = max(1, math.ceil(float(np.linalg.norm(b - a)) / _SAMPLE)) if dense else 1
+            t = np.linspace(0.0, 1.0, n + 1)[:, None]
+            pts.append(a + t * (b - a))
+            lk += [self._cap_link[k]] * (n + 1)
+            rad += [self._cap_r[k]] * (n + 1)
+        for k in range(len(self._box_link)):
+            if self._box_link[k] not in links:
+                continue
+            half = self._box_h[k]
+            thin = int(np.argmin(half))
+            axes = [i for i in range(3) if i != thin]
+            grids = [
+                np.linspace(-half[i], half[i], max(1, math.ceil(2 * half[i] / _SAMPLE)) + 1)
+                if dense
+                else np.array([-half[i], half[i]])
+                for i in axes
+            ]
+            gu, gv = np.meshgrid(*grids, indexing="ij")
+            loc = np.zeros((gu.size, 3))
+            loc[:, axes[0]], loc[:, axes[1]] = gu.ravel(), gv.ravel()
+            pts.append(self._box_c[k] + loc @ self._box_R[k].T)
+            lk += [self._box_link[k]] * gu.size
+            rad += [half[thin]] * gu.size
+        if not pts:
+            return np.zeros(0, int), np.zeros((0, 3)), np.zeros(0)
+        return np.array(lk, int), np.concatenate(pts), np.array(rad)
+
+    def _build_clearance(self) -> None:
+        """Per type and table entry: the roll about the closing line, the tuck of the unused
+        fingers, and the deepest feasible contact depth on a flat-topped object.
+
+        Rolling the hand about the closing line (grasp y through the contacts) is the one rigid
+        freedom that keeps both contacts where the grasp needs them. It leaves every point's y
+        unchanged and trades its x against z, so it decides whether the knuckles and phalanges
+        that the pre-shape puts over the object's footprint (|y| < width/2) lie above its top
+        surface. For a depth d the object of a top-down grasp occupies (at least) the slab
+        |y| <= w/2, -TOP_GAP <= x <= d; the palm and the wrist must stay at x <= -TOP_GAP
+        everywhere, and so must the fingers outside the type's set (tucked behind the palm
+        face). With x' = x - d measured from the contact level, a ball (centre (x', y), radius
+        r) of the type's own fingers clears the slab for every depth d <= -x' - rx - TOP_GAP,
+        rx = sqrt(r² - (|y| - w/2)²) (balls below the contact level or wholly beside the
+        footprint are unconstrained); a ball of the palm-like parts for d <= -x' - r - TOP_GAP.
+        The minimum over the hand is the deepest feasible depth D(roll) of the entry; the table
+        keeps, per entry, the roll of the largest min(D, _DEPTH_CAP), ties broken toward the
+        type's declared ``approach_angle`` tilt, and the tuck that keeps the unused fingers
+        furthest back (fully curled unless another posture is >= 2 mm better).
+
+        Rolling alone cannot fix every pre-shape: a point's y is roll-invariant, so a phalanx
+        over the footprint stays there. The table therefore also picks the posture, per type
+        and object width (1 mm steps): candidates are the type's thumb and opposing fingers
+        opened independently (a ``_N_SPLIT``² grid, still postures of the type: the same
+        joints, the same limits, the thumb rotation fixed) and the type's one-parameter line,
+        each allowed to open up to ``_MAX_EXTRA`` wider than width + clearance (symmetrically:
+        the contacts stay centred on the grasp point). Entry k serves every width in
+        (w_{k-1}, w_k] with the candidate of the best capped depth there (evaluated at w_k,
+        so it is conservative for narrower objects), a wider opening costing 0.05 m per m.
+        """
+        ch, p = self.chain, self.profile
+        C, J = len(self.grasp_types), len(self.joint_names)
+        ji = {n: i for i, n in enumerate(self.joint_names)}
+        link_joint = {j.child: ji[j.name] for j in p.joints}
+        fingers = {f.name: f for f in p.fingers}
+        lo_w, hi_w = self.type_width_range[:, 0].astype(float), self.type_width_range[:, 1]
+        w0 = np.maximum(lo_w, 0.0)
+        nW = int(np.ceil((hi_w - w0).max() / _WIDTH_STEP)) + 1
+        q_tab = np.zeros((C, nW, J))
+        mid_tab = np.zeros((C, nW, 3))
+        R_tab = np.tile(np.eye(3), (C, nW, 1, 1))
+        ap_tab = np.zeros((C, nW))
+        depth = np.full((C, nW), -np.inf)
+        roll = np.zeros((C, nW))
+        tuck = np.ones((C, nW))
+        g1 = np.linspace(0.0, 1.0, _N_SPLIT)
+        st, sf = (x.ravel() for x in np.meshgrid(g1, g1, indexing="ij"))
+        for c, g in enumerate(self.grasp_types):
+            # Candidate pre-shapes: the type's thumb and opposing fingers opened independently
+            # (a grid over both openings) plus the type's one-parameter line.
+            thumb = np.zeros(J, bool)
+            for ln in fingers[g.thumb].links:
+                if ln in link_joint:
+                    thumb[link_joint[ln]] = True
+            dt, df = np.where(thumb, self._delta[c], 0.0), np.where(thumb, 0.0, self._delta[c])
+            wk = w0[c] + np.arange(nW) * _WIDTH_STEP
+            # the line's pre-shapes at exactly each table width (no extra opening)
+            sl = self._opening_for(np.full(nW, c), wk + self.clearance)
+            q_line = self._posture(np.full(nW, c), sl)
+            q = kin.apply_couplings(ch, self._base[c] + st[:, None] * dt + sf[:, None] * df)
+            q = np.concatenate([q, q_line])
+            ap = self._aperture(q, np.full(len(q), c))
+            # each candidate holds objects up to ap - clearance wide; evaluate it at a few widths
+            # below that (the depth only grows as the object narrows)
+            wv = ap[:, None] - self.clearance - np.linspace(0.0, _MAX_EXTRA, _N_EXTRA)[None]
+            qq = np.repeat(q, _N_EXTRA, 0)
+            ww = wv.ravel()
+            ok = np.isfinite(ww) & (ww > w0[c] - _WIDTH_STEP - _MAX_EXTRA)
+            qq, ww, apv = qq[ok], ww[ok], np.repeat(ap, _N_EXTRA)[ok]
+            r_, d_, t_ = self._best_roll(c, qq, np.maximum(ww, 0.0) / 2)
+            # entry k (object widths in (w_{k-1}, w_k]): the candidate evaluated at a width >=
+            # w_k with the best capped depth, preferring the smallest extra opening
+            extra = apv - self.clearance - wk[:, None]
+            valid = (ww[None] >= wk[:, None] - 1e-9) & (extra >= -1e-9) & (extra <= _MAX_EXTRA)
+            score = np.where(valid, np.minimum(d_, _DEPTH_CAP)[None] - 0.05 * extra, -np.inf)
+            best = np.argmax(score, 1)
+            has = valid[np.arange(nW), best] & (wk <= hi_w[c] + _WIDTH_STEP)
+            # fallback (no candidate): the one-parameter line at that width, flagged infeasible
+            qk = np.where(has[:, None], qq[best], q_line)
+            rk = np.where(has, r_[best], 0.0)
+            tk = np.where(has, t_[best], 1.0)
+            q_tab[c] = self._tucked(qk, np.full(nW, c), tk)
+            T = kin.forward_kinematics(ch, q_tab[c])
+            mid, y, x0 = self._closing_frame(T, np.full(nW, c))
+            z0 = np.cross(x0, y)
+            x = np.cos(rk)[:, None] * x0 + np.sin(rk)[:, None] * z0
+            R_tab[c] = np.stack([x, y, np.cross(x, y)], axis=2)
+            mid_tab[c] = mid
+            ap_tab[c] = self._aperture(q_tab[c], np.full(nW, c))
+            depth[c] = np.where(has, d_[best], -np.inf)
+            roll[c], tuck[c] = rk, tk
+        self._tab_w0, self._tab_q, self._tab_mid, self._tab_R = w0, q_tab, mid_tab, R_tab
+        self._tab_apk = ap_tab
+        self._tab_roll, self._tab_depth, self._tab_tuck = roll, depth, tuck
+
+    def _best_roll(self, c: int, q: np.ndarray, half: np.ndarray):
+        """For postures q (n, J) of type c and object half-widths ``half`` (n,): the best roll
+        (n,) rad, its deepest feasible depth (n,) m and the unused fingers' tuck (n,)."""
+        D, tk = self._roll_depths(c, q, half)
+        a = self._approach[c]
+        T = kin.forward_kinematics(self.chain, q)
+        _, y, x0 = self._closing_frame(T, np.full(len(q), c))
+        z0 = np.cross(x0, y)
+        pref = np.arctan2(z0 @ a, x0 @ a)  # the declared tilt as a roll angle
+        phi = np.arange(_N_ROLL) * _ROLL_STEP - math.pi  # includes 0
+        off = np.abs(np.angle(np.exp(1j * (phi[None] - pref[:, None]))))
+        j = np.argmax(np.minimum(D, _DEPTH_CAP) - 2e-4 * off, 1)
+        r = np.arange(len(q))
+        return phi[j], D[r, j], tk[r, j]
+
+    def _roll_depths(self, c: int, q: np.ndarray, half: np.ndarray):
+        """Deepest feasible depth (n, R) m of postures q (n, J) of type c over the roll grid, and
+        the unused fingers' best tuck (n, R); see ``_build_clearance``."""
+        ch, p = self.chain, self.profile
+        g = self.grasp_types[c]
+        li = {n: i for i, n in enumerate(self.link_names)}
+        finger_links = {f.name: {li[n] for n in f.links} for f in p.fingers}
+        all_fingers = set().union(*finger_links.values())
+        body = self._samples(set(range(len(self.link_names))) - all_fingers, dense=False)
+        phi = np.arange(_N_ROLL) * _ROLL_STEP - math.pi
+        cphi, sphi = np.cos(phi), np.sin(phi)
+        tucks = np.linspace(0.0, 1.0, _N_TUCK)  # 0 = open, 1 = fully curled (closed limit)
+
+        def xmax(P, r, mid, x0, z0):
+            """max over samples of x' + r per entry and roll: P (n, B, 3) -> (n, R)."""
+            if P.shape[1] == 0:
+                return np.full((len(mid), _N_ROLL), -np.inf)
+            d = P - mid[:, None]
+            px, pz = np.einsum("nbi,ni->nb", d, x0), np.einsum("nbi,ni->nb", d, z0)
+            return (px[..., None] * cphi + pz[..., None] * sphi + r[None, :, None]).max(1)
+
+        n = len(q)
+        T = kin.forward_kinematics(ch, q)
+        mid, y, x0 = self._closing_frame(T, np.full(n, c))
+        z0 = np.cross(x0, y)
+        own = set().union(*(finger_links[f] for f in g.fingers))
+        sl, sp, sr = self._samples(own, dense=True)
+        P = self._points(T, sl, sp) - mid[:, None]
+        px, py = np.einsum("nbi,ni->nb", P, x0), np.einsum("nbi,ni->nb", P, y)
+        pz = np.einsum("nbi,ni->nb", P, z0)
+        ey = np.maximum(np.abs(py) - half[:, None], 0.0)
+        rx2 = sr[None] ** 2 - ey**2
+        keep = rx2 > 0
+        rx = np.sqrt(np.maximum(rx2, 0.0))
+        d_slab = np.full((n, _N_ROLL), np.inf)
+        for k in range(0, n, 64):  # chunks bound the (n, B, R) temporaries
+            sl_ = slice(k, k + 64)
+            xr = px[sl_, :, None] * cphi + pz[sl_, :, None] * sphi
+            hit = keep[sl_, :, None] & (xr < rx[sl_, :, None])
+            d_slab[sl_] = np.where(hit, -xr - rx[sl_, :, None], np.inf).min(1)
+        d_body = -xmax(self._points(T, *body[:2]), body[2], mid, x0, z0)
+        # The unused fingers: each tuck posture once (their chains hang off the palm).
+        spare = {k for f in p.fingers if f.name not in g.fingers for k in finger_links[f.name]}
+        d_tuck = np.full((n, _N_ROLL), np.inf)
+        best_t = np.ones((n, _N_ROLL))
+        if spare:
+            ul, up, ur = self._samples(spare, dense=False)
+            qu = np.tile(self._base[c], (_N_TUCK, 1))
+            m = self._unused[c]
+            qu[:, m] = ch.open[m] + tucks[:, None] * (ch.closed[m] - ch.open[m])
+            Pu = self._points(kin.forward_kinematics(ch, qu), ul, up)  # (U, Bu, 3) wrist frame
+            xs = np.stack(
+                [xmax(np.broadcast_to(Pu[u], (n, *Pu[u].shape)), ur, mid, x0, z0)
+                 for u in range(_N_TUCK)]
+            )  # fmt: skip
+            ub = np.argmin(xs - 0.002 * (tucks == 1.0)[:, None, None], 0)
+            d_tuck = -np.take_along_axis(xs, ub[None], 0)[0]
+            best_t = tucks[ub]
+        return np.minimum(np.minimum(d_slab, d_body), d_tuck) - TOP_GAP, best_t
 
     def _posture(self, c: np.ndarray, s: np.ndarray) -> np.ndarray:
         """Types (K,) and opening parameters s (K,) in [0, 1] -> (K, J) postures, coupled."""
@@ -358,7 +618,10 @@ class Hand:
 
         Returns:
             GraspConfiguration; ``wrist_in_grasp`` puts the type's contacts at x = depth,
-            y = ∓(width + clearance)/2 (thumb at -y), z = 0 in the grasp frame.
+            y = ∓a/2 (thumb at -y), z = 0 in the grasp frame, where the pre-shape's aperture a
+            is width + clearance or up to 2 cm (+ one 1 mm table step) wider where that keeps
+            the hand clear of a flat-topped object; the hand's roll about the closing line is
+            chosen per type and width (see ``_build_clearance``). Table look-ups only: no FK.
         """
         width = np.atleast_1d(np.asarray(width, np.float64))
         depth = np.atleast_1d(np.asarray(depth, np.float64))
@@ -371,21 +634,20 @@ class Hand:
         target = width + self.clearance
         lo_ap = self._tab_ap[c, self._tab_lo[c]]
         hi_ap = self._tab_ap[c, -1]
-        feasible = np.isfinite(target) & (target >= lo_ap - 1e-9) & (target <= hi_ap + 1e-9)
-        q_pre = self._posture(c, self._opening_for(c, np.nan_to_num(target)))
+        in_range = np.isfinite(target) & (target >= lo_ap - 1e-9) & (target <= hi_ap + 1e-9)
+        # the table entry of the next width up: its pre-shape holds every narrower object
+        k = np.ceil((np.nan_to_num(width) - self._tab_w0[c]) / _WIDTH_STEP - 1e-6).astype(int)
+        k = np.clip(k, 0, self._tab_q.shape[1] - 1)
+        max_depth = np.where(in_range, self._tab_depth[c, k] - DEPTH_MARGIN, -np.inf)
+        feasible = in_range & np.isfinite(depth) & (depth <= max_depth)
+        roll = self._tab_roll[c, k]
+        q_pre = self._tab_q[c, k]
         close_to = np.nan_to_num(width - self.profile.closing_overlap)
-        q_grasp = self._posture(c, self._opening_for(c, close_to))
-
-        T = kin.forward_kinematics(self.chain, q_pre)
-        pt, pf = self._contacts_axis(T, c)
-        y = (pf - pt) / np.linalg.norm(pf - pt, axis=1, keepdims=True)
-        mid = 0.5 * (pt + pf) + 0.5 * (self._t_pad[c] - self._f_pad[c])[:, None] * y
-        a = self._approach[c]
-        x = a - np.sum(a * y, axis=1, keepdims=True) * y
-        x /= np.linalg.norm(x, axis=1, keepdims=True)
-        z = np.cross(x, y)
-        R = np.stack([x, y, z], axis=2)  # grasp axes as columns, in the wrist frame
-        origin = mid - np.nan_to_num(depth)[:, None] * x
+        q_grasp = self._tucked(
+            self._posture(c, self._opening_for(c, close_to)), c, self._tab_tuck[c, k]
+        )
+        R = self._tab_R[c, k]  # grasp axes as columns, in the wrist frame
+        origin = self._tab_mid[c, k] - np.nan_to_num(depth)[:, None] * R[:, :, 0]
         inv = np.tile(np.eye(4), (K, 1, 1))
         inv[:, :3, :3] = np.swapaxes(R, 1, 2)
         inv[:, :3, 3] = -np.einsum("kji,kj->ki", R, origin)
@@ -394,7 +656,18 @@ class Hand:
             q_grasp=q_grasp.astype(np.float32),
             wrist_in_grasp=inv.astype(np.float32),
             feasible=feasible,
+            max_depth=max_depth.astype(np.float32),
+            roll=roll.astype(np.float32),
         )
+
+    def _tucked(self, q: np.ndarray, c: np.ndarray, tuck: np.ndarray) -> np.ndarray:
+        """Postures q (K, J) with the fingers outside each type's set at their tuck (K,)
+        (0 = open, 1 = fully curled), couplings re-applied."""
+        ch, m = self.chain, self._unused[c]
+        if not m.any():
+            return q
+        t = np.where(m, ch.open + tuck[:, None] * (ch.closed - ch.open), q)
+        return kin.apply_couplings(ch, t)
 
     def __repr__(self) -> str:
         return (

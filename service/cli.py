@@ -63,7 +63,89 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--json", action="store_true", help="print the API response body")
     plan.add_argument("--geometry", action="store_true", help="include posed collision geometry")
     plan.set_defaults(func=_cmd_plan)
+    _add_service_commands(sub)
     return parser
+
+
+def _add_service_commands(sub) -> None:
+    """`serve`, `openapi` and `trials export`."""
+    serve = sub.add_parser("serve", help="run the HTTP service (settings: MULTIGRASP_* env)")
+    serve.add_argument("--host", default=None, help="bind address (default 127.0.0.1)")
+    serve.add_argument("--port", type=int, default=None, help="TCP port (default 8080)")
+    serve.add_argument("--workers", type=int, default=None, help="uvicorn worker processes")
+    serve.add_argument("--log-level", default=None, help="critical|error|warning|info|debug")
+    serve.set_defaults(func=_cmd_serve)
+
+    openapi = sub.add_parser("openapi", help="write the service's OpenAPI document (YAML)")
+    openapi.add_argument("--out", default="openapi.yaml", help="output file, '-' for stdout")
+    openapi.set_defaults(func=_cmd_openapi)
+
+    trials = sub.add_parser("trials", help="the trial store")
+    tsub = trials.add_subparsers(dest="trials_command", required=True)
+    export = tsub.add_parser("export", help="export trials to .npz or .parquet (needs pyarrow)")
+    export.add_argument("--db", required=True, help="the trial store (data/trials.sqlite)")
+    export.add_argument("--out", required=True, help="FILE.npz or FILE.parquet")
+    export.add_argument("--hand", default=None, help="only this hand's trials")
+    export.set_defaults(func=_cmd_trials_export)
+
+
+def _cmd_serve(args) -> int:
+    import os
+
+    import uvicorn
+    from multigrasp.service.settings import Settings
+
+    # The app factory reads its settings from the environment in every worker process.
+    for name in ("host", "port", "workers", "log_level"):
+        value = getattr(args, name)
+        if value is not None:
+            os.environ[f"MULTIGRASP_{name.upper()}"] = str(value)
+    settings = Settings()
+    uvicorn.run(
+        "multigrasp.service.app:create_app",
+        factory=True,
+        host=settings.host,
+        port=settings.port,
+        workers=settings.workers,
+        log_level=settings.log_level,
+    )
+    return 0
+
+
+def openapi_yaml() -> str:
+    """The app's OpenAPI document as YAML (what `multigrasp openapi` writes)."""
+    import yaml
+    from multigrasp.service.app import create_app
+
+    doc = create_app().openapi()
+    return yaml.safe_dump(doc, sort_keys=False, allow_unicode=True, width=100)
+
+
+def _cmd_openapi(args) -> int:
+    text = openapi_yaml()
+    if args.out == "-":
+        sys.stdout.write(text)
+    else:
+        Path(args.out).write_text(text)
+        print(f"wrote {args.out}", file=sys.stderr)
+    return 0
+
+
+def _cmd_trials_export(args) -> int:
+    from multigrasp.service.trials import TrialStore, export
+
+    db = Path(args.db)
+    if not db.is_file():
+        print(f"multigrasp: error: no trial store at {db}", file=sys.stderr)
+        return 2
+    try:
+        with TrialStore(db) as store:
+            n = export(store, args.out, hand=args.hand)
+    except (RuntimeError, ValueError) as exc:
+        print(f"multigrasp: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"exported {n} trials to {args.out}", file=sys.stderr)
+    return 0
 
 
 def _hand_spec(text: str):

@@ -32,6 +32,8 @@ from scipy.spatial import cKDTree
 EXACT_STEP = 0.005
 #: Side of the triangle that stands for one observed point in the fcl scene (m).
 POINT_SIZE = 2e-4
+#: Spheres per bounding group in the two-level batched test.
+GROUP_SIZE = 8
 
 
 @dataclass
@@ -90,27 +92,58 @@ def build_collision_scene(
 
 
 def spheres_collide(cs: CollisionScene, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """(Q,) bool: sphere q intersects the plane's keep-out slab or contains an obstacle point.
+    """(Q,) bool: sphere q dips under the plane's keep-out height or contains an obstacle point.
 
-    centers: (Q,3) m, radii: (Q,) m (≤ the max_radius the scene was built for).
+    centers: (Q,3) m, radii: (Q,) m (≤ the max_radius the scene was built for, except for the
+    group bounding spheres, whose prefilter is skipped).
     """
     hit = np.zeros(len(centers), bool)
+    if len(centers) == 0:
+        return hit
     if cs.plane is not None:
         h = centers @ cs.plane[:3].astype(np.float32) + np.float32(cs.plane[3])
         hit |= h < radii + cs.plane_clearance
     if cs.tree is None:
         return hit
-    ijk = np.floor((centers - cs.origin) / cs.cell).astype(np.int64)
-    shape = np.array(cs.occupancy.shape)
-    inside = np.all((ijk >= 0) & (ijk < shape), axis=1)
-    near = np.zeros(len(centers), bool)
-    ii = np.flatnonzero(inside & ~hit)
-    near[ii] = cs.occupancy[ijk[ii, 0], ijk[ii, 1], ijk[ii, 2]]
-    q = np.flatnonzero(near)
+    q = np.flatnonzero(~hit)
     if len(q):
         d, _ = cs.tree.query(centers[q], k=1, distance_upper_bound=float(radii[q].max()), workers=2)
         hit[q] = d < radii[q]
     return hit
+
+
+def _groups(centers: np.ndarray, radii: np.ndarray, size: int):
+    """Bounding spheres of consecutive runs of `size` spheres (the cover is built primitive by
+    primitive, so a run is compact). centers (...,S,3), radii (S,) → (...,G,3), (...,G)."""
+    S = len(radii)
+    G = -(-S // size)
+    pad = G * size - S
+    c = np.concatenate([centers, np.repeat(centers[..., -1:, :], pad, axis=-2)], axis=-2)
+    r = np.concatenate([radii, np.repeat(radii[-1:], pad)])
+    c = c.reshape(c.shape[:-2] + (G, size, 3))
+    mid = c.mean(axis=-2)
+    reach = np.linalg.norm(c - mid[..., None, :], axis=-1) + r.reshape(G, size)
+    return mid.astype(np.float32), reach.max(axis=-1).astype(np.float32)
+
+
+def _sets_collide(cs: CollisionScene, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """(B,) bool for B sphere sets (B,S,3) with radii (S,): two-level test, group bounding
+    spheres first, then only the members of groups that touch something."""
+    B, S = centers.shape[:2]
+    gc, gr = _groups(centers, radii, GROUP_SIZE)
+    G = gc.shape[1]
+    ghit = spheres_collide(cs, gc.reshape(-1, 3), gr.reshape(-1)).reshape(B, G)
+    b, g = np.nonzero(ghit)
+    if len(b) == 0:
+        return np.zeros(B, bool)
+    members = g[:, None] * GROUP_SIZE + np.arange(GROUP_SIZE)[None]
+    valid = members < S
+    bb = np.broadcast_to(b[:, None], members.shape)[valid]
+    mm = members[valid]
+    hit = spheres_collide(cs, centers[bb, mm], radii[mm])
+    out = np.zeros(B, bool)
+    out[bb[hit]] = True
+    return out
 
 
 def posed_spheres(hand, q: np.ndarray, wrist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -135,23 +168,25 @@ def hands_collide(
     q: (K,J) pre-shape postures (rad); wrist: (K,4,4) wrist poses at the grasp; approach: (K,3)
     unit approach directions; the hand travels from wrist − approach_distance·approach to the
     grasp. step: corridor sampling (m); radii grow to sqrt(r² + (step/2)²) so the sampled
-    spheres cover the swept volume.
+    spheres cover the swept volume. The final pose is tested first and the corridor only for
+    the hands that survive it: most candidates that collide do so at the grasp.
     """
     K = len(q)
     if K == 0:
         return np.zeros(0, bool)
     centers, radii = posed_spheres(hand, q, wrist)
-    S = len(radii)
+    hit = _sets_collide(cs, centers, radii)
     n_steps = int(np.ceil(approach_distance / step)) if approach_distance > 0 else 0
-    offsets = np.arange(n_steps + 1, dtype=np.float32) * (approach_distance / max(n_steps, 1))
-    all_c = centers[:, None] - offsets[None, :, None, None] * approach[:, None, None, :]
+    alive = np.flatnonzero(~hit)
+    if n_steps == 0 or len(alive) == 0:
+        return hit
+    offsets = np.arange(1, n_steps + 1, dtype=np.float32) * np.float32(approach_distance / n_steps)
+    swept = centers[alive, None] - offsets[None, :, None, None] * approach[alive, None, None, :]
     swept_r = np.sqrt(radii**2 + (step / 2) ** 2).astype(np.float32)
-    all_r = np.broadcast_to(
-        np.concatenate([radii[None], np.repeat(swept_r[None], n_steps, 0)], 0)[None],
-        (K, n_steps + 1, S),
-    )
-    hit = spheres_collide(cs, all_c.reshape(-1, 3), all_r.reshape(-1))
-    return hit.reshape(K, -1).any(axis=1)
+    S = len(radii)
+    corridor = _sets_collide(cs, swept.reshape(-1, S, 3), swept_r).reshape(len(alive), n_steps)
+    hit[alive] = corridor.any(axis=1)
+    return hit
 
 
 # ---------------------------------------------------------------------------------------------
@@ -160,27 +195,24 @@ def hands_collide(
 
 def _capsule_objects(a: np.ndarray, b: np.ndarray, r: np.ndarray) -> list[fcl.CollisionObject]:
     """fcl capsules (local z axis, centred) for segments a→b (Nc,3) of radii r (Nc,)."""
-    objs = []
-    for ai, bi, ri in zip(a, b, r, strict=True):
-        axis = bi - ai
-        length = float(np.linalg.norm(axis))
-        objs.append(
-            fcl.CollisionObject(
-                fcl.Capsule(float(ri), max(length, 1e-6)),
-                fcl.Transform(_rotation_z_to(axis), (ai + bi) / 2),
-            )
-        )
-    return objs
+    axis = b - a
+    length = np.linalg.norm(axis, axis=1)
+    R = _rotations_z_to(axis)
+    mid = (a + b) / 2
+    return [
+        fcl.CollisionObject(fcl.Capsule(float(ri), max(float(li), 1e-6)), fcl.Transform(Ri, mi))
+        for ri, li, Ri, mi in zip(r, length, R, mid, strict=True)
+    ]
 
 
-def _rotation_z_to(v: np.ndarray) -> np.ndarray:
-    """A rotation (3,3) whose z column is the unit vector along v (any roll)."""
-    n = np.linalg.norm(v)
-    z = v / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])
-    ref = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+def _rotations_z_to(v: np.ndarray) -> np.ndarray:
+    """(N,3,3) rotations whose z column is the unit vector along v (N,3) (any roll)."""
+    n = np.linalg.norm(v, axis=1, keepdims=True)
+    z = np.where(n > 1e-9, v / np.maximum(n, 1e-12), [0.0, 0.0, 1.0])
+    ref = np.where(np.abs(z[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
     x = np.cross(ref, z)
-    x /= np.linalg.norm(x)
-    return np.stack([x, np.cross(z, x), z], axis=1)
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    return np.stack([x, np.cross(z, x), z], axis=2)
 
 
 def _box_objects(center, rotation, half) -> list[fcl.CollisionObject]:
@@ -190,7 +222,7 @@ def _box_objects(center, rotation, half) -> list[fcl.CollisionObject]:
     ]
 
 
-def _points_object(points: np.ndarray) -> fcl.CollisionObject:
+def _points_bvh(points: np.ndarray) -> fcl.BVHModel:
     """Observed points as tiny triangles in one BVH, the form fcl intersects fastest."""
     n = len(points)
     p = points.astype(np.float64)
@@ -200,7 +232,7 @@ def _points_object(points: np.ndarray) -> fcl.CollisionObject:
     m.beginModel(len(verts), len(tris))
     m.addSubModel(verts, tris)
     m.endModel()
-    return fcl.CollisionObject(m, fcl.Transform())
+    return m
 
 
 def posed_primitives(hand, q: np.ndarray, wrist: np.ndarray) -> dict[str, np.ndarray]:
@@ -231,6 +263,21 @@ def _plane_clear(prim: dict[str, np.ndarray], k: int, plane, clearance: float, s
     support = np.abs(np.einsum("nij,i->nj", prim["box_R"][k], n))
     box_h = prim["box_c"][k] @ n + shift @ n + d - np.einsum("nj,nj->n", support, prim["box_h"])
     return not np.any(box_h < clearance)
+
+
+def _inside_any_sphere(points: np.ndarray, centers: np.ndarray, radii: np.ndarray):
+    """The points (P,3) that lie inside at least one sphere (centers (S,3), radii (S,)).
+
+    Exact: the cover uses a handful of distinct radii, so one nearest-centre query per radius
+    class decides it.
+    """
+    inside = np.zeros(len(points), bool)
+    if len(points) == 0:
+        return points
+    for r in np.unique(radii):
+        d, _ = cKDTree(centers[radii == r]).query(points, k=1, distance_upper_bound=float(r))
+        inside |= d < r
+    return points[inside]
 
 
 def verify_exact(
@@ -264,9 +311,13 @@ def verify_exact(
         ):
             free[k] = False
             continue
-        sweep_c = (centers[k][None] + shifts[:, None]).reshape(-1, 3)
-        sweep_r = np.tile(radii, len(shifts)) + reach
-        near = scene.tree.query_ball_point(sweep_c, sweep_r, workers=1)
+        # Gather with the coarser corridor step and radii grown to cover the gaps.
+        gather = shifts[:: max(1, int(round(0.01 / EXACT_STEP)))]
+        if len(gather) and not np.allclose(gather[-1], shifts[-1]):
+            gather = np.concatenate([gather, shifts[-1:]])
+        sweep_c = (centers[k][None] + gather[:, None]).reshape(-1, 3)
+        sweep_r = np.tile(np.sqrt(radii**2 + 0.005**2), len(gather)) + reach
+        near = scene.tree.query_ball_point(sweep_c, sweep_r, workers=2, return_sorted=False)
         voxels = np.unique(np.concatenate([np.asarray(v, np.int64) for v in near]))
         if len(voxels) == 0:
             continue
@@ -276,17 +327,26 @@ def verify_exact(
             # they are the table's own noise.
             h = pts @ cs.plane[:3].astype(np.float32) + np.float32(cs.plane[3])
             pts = pts[h > cs.plane_clearance]
+        pts = _inside_any_sphere(
+            pts, (centers[k][None] + shifts[:, None]).reshape(-1, 3), np.tile(radii, len(shifts))
+        )
         if len(pts) == 0:
-            continue
-        points_obj = _points_object(pts)
-        objs = []
-        for s in shifts:
-            objs += _capsule_objects(prim["cap_a"][k] + s, prim["cap_b"][k] + s, prim["cap_r"])
-            objs += _box_objects(prim["box_c"][k] + s, prim["box_R"][k], prim["box_h"])
+            continue  # no point inside the cover at any step, so none inside the hand
+        # The sweep is a pure translation, so move the points instead of the hand: one BVH,
+        # one fcl object per step sharing it.
+        bvh = _points_bvh(pts)
         manager = fcl.DynamicAABBTreeCollisionManager()
-        manager.registerObjects(objs)
+        manager.registerObjects(
+            _capsule_objects(prim["cap_a"][k], prim["cap_b"][k], prim["cap_r"])
+            + _box_objects(prim["box_c"][k], prim["box_R"][k], prim["box_h"])
+        )
         manager.setup()
-        data = fcl.CollisionData(request=fcl.CollisionRequest())
-        manager.collide(points_obj, data, fcl.defaultCollisionCallback)
-        free[k] = not data.result.is_collision
+        for s in shifts:
+            data = fcl.CollisionData(request=fcl.CollisionRequest())
+            manager.collide(
+                fcl.CollisionObject(bvh, fcl.Transform(-s)), data, fcl.defaultCollisionCallback
+            )
+            if data.result.is_collision:
+                free[k] = False
+                break
     return free

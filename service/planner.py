@@ -49,6 +49,7 @@ class PlanOptions:
     workspace: dict | Workspace | None = None
     num_seeds: int = 1024
     approach_distance: float = 0.10
+    max_approach_angle: float = float(np.pi / 3)
 
     def validate(self) -> None:
         checks = [
@@ -57,6 +58,10 @@ class PlanOptions:
             (0 <= self.augment <= 10, "augment must be between 0 and 10"),
             (16 <= self.num_seeds <= 4096, "num_seeds must be between 16 and 4096"),
             (0.0 <= self.approach_distance <= 0.3, "approach_distance must be 0..0.3 m"),
+            (
+                0.0 < self.max_approach_angle <= np.pi,
+                "max_approach_angle must be in (0, pi] rad",
+            ),
             (self.mode in ("exploit", "explore"), "mode must be 'exploit' or 'explore'"),
         ]
         for ok, msg in checks:
@@ -93,6 +98,14 @@ class Planner:
         self.representation = representation or AnalyticRepresentation()
         self.weights_dir = Path(weights_dir) if weights_dir is not None else None
         self._decision: dict[str, DecisionPolicy | None] = {}
+        self._feasibility: dict[int, FeasibilityTable] = {}
+
+    def feasibility(self, hand: Hand) -> FeasibilityTable:
+        """The hand's pre-shape feasibility table (built on first use, then cached)."""
+        key = id(hand)
+        if key not in self._feasibility:
+            self._feasibility[key] = FeasibilityTable(hand)
+        return self._feasibility[key]
 
     def decision_for(self, hand: Hand) -> DecisionPolicy | None:
         """The shipped decision model of that hand, or None (then the antipodal prior ranks)."""
@@ -160,7 +173,12 @@ class Planner:
         parts = self._represent(scene, seeds, opts.augment, rng)
         _lap(clock, "representation")
         decision = None if opts.mode == "explore" else self.decision_for(hand)
-        scores = [_cell_scores(p.rep, hand, allowed, decision, opts.mode, rng) for p in parts]
+        cone = [_in_approach_cone(scene, p.rep, opts.max_approach_angle) for p in parts]
+        table = self.feasibility(hand)
+        scores = [
+            _cell_scores(p.rep, hand, allowed, decision, opts.mode, rng, ok, table)
+            for p, ok in zip(parts, cone, strict=True)
+        ]
         cells = [_top_cells(s, opts.max_candidates, i) for i, s in enumerate(scores)]
         _lap(clock, "decision")
         grasps = _candidates(parts, cells, scores, hand, opts.approach_distance)
@@ -234,6 +252,35 @@ def _lap(clock, name: str) -> None:
         clock.lap(name)
 
 
+class FeasibilityTable:
+    """Which (type, width, depth) a hand can pre-shape, as a lookup table, so candidate
+    selection never spends its budget on cells the hand cannot take.
+
+    Built once per hand from `Hand.grasp_configuration` on a 1 mm width grid: for each type
+    and width bin, the deepest feasible depth (m), -inf where the width is unreachable.
+    """
+
+    STEP = 0.001
+
+    def __init__(self, hand: Hand):
+        C = len(hand.grasp_types)
+        widths = np.arange(0.0, hand.max_width + 2 * self.STEP, self.STEP)
+        c = np.repeat(np.arange(C), len(widths))
+        w = np.tile(widths, C)
+        cfg = hand.grasp_configuration(c, w, np.zeros_like(w))
+        depth = getattr(cfg, "max_depth", None)
+        depth = np.full(len(w), np.inf) if depth is None else np.asarray(depth, np.float64)
+        self.max_depth = np.where(cfg.feasible, depth, -np.inf).reshape(C, len(widths))
+
+    def feasible(self, widths: np.ndarray, depths: np.ndarray) -> np.ndarray:
+        """widths (...,) m and depths (...,) m → (..., C) bool. Widths round up to the next
+        bin, like the hand's own table, so a feasible cell stays feasible."""
+        idx = np.clip(
+            np.ceil(widths / self.STEP - 1e-6).astype(np.int64), 0, self.max_depth.shape[1] - 1
+        )
+        return self.max_depth.T[idx] >= depths[..., None] + 1e-6
+
+
 class _Clock:
     def __init__(self, timing: dict[str, float]):
         self.timing = timing
@@ -278,19 +325,47 @@ def type_prior(hand: Hand, widths: np.ndarray, depth_index: np.ndarray, num_dept
     return (1.0 - 0.05 * dist).astype(np.float32)
 
 
-def _cell_scores(rep: Representation, hand: Hand, allowed, decision, mode: str, rng) -> np.ndarray:
-    """(M,A,D,C) ranking score per cell; 0 where the parallel grasp is infeasible."""
+def _in_approach_cone(scene: SceneCloud, rep: Representation, max_angle: float) -> np.ndarray:
+    """(M,) bool: the seed's approach lies within max_angle (rad) of straight down (world
+    gravity when the camera pose is known) or, without a pose, of the camera's viewing ray:
+    the directions an arm above the scene reaches without dragging its wrist over the table.
+    """
+    if scene.up is not None:
+        ref = np.broadcast_to(-scene.up.astype(np.float32), rep.points.shape)
+    else:
+        ray = rep.points - scene.camera_position
+        ref = ray / np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-9)
+    return np.einsum("ij,ij->i", rep.views, ref) >= np.cos(max_angle) - 1e-6
+
+
+def _cell_scores(
+    rep: Representation,
+    hand: Hand,
+    allowed,
+    decision,
+    mode: str,
+    rng,
+    seed_ok: np.ndarray,
+    table: FeasibilityTable,
+) -> np.ndarray:
+    """(M,A,D,C) ranking score per cell; 0 where the parallel grasp is infeasible, the hand
+    cannot pre-shape that type at that width and depth, or the seed's approach is outside the
+    cone (seed_ok (M,) False)."""
     M, A, D = rep.scores.shape
     C = len(hand.grasp_types)
+    depth = np.broadcast_to(rep.depths[None, None, :], rep.widths.shape)
     valid = (rep.scores > 0)[..., None] & allowed[None, None, None, :]
+    valid &= seed_ok[:, None, None, None]
+    valid &= table.feasible(rep.widths, depth)
     if mode == "explore":
         # The paper's data-collection policy: a random allowed type per seed, its best cell by
         # antipodal score.
         types = rng.choice(np.flatnonzero(allowed), size=M)
+        m = np.arange(M)
+        cand = np.where(valid[m, :, :, types], rep.scores, 0.0)  # (M,A,D) for the drawn type
+        a, d = np.unravel_index(cand.reshape(M, -1).argmax(axis=1), (A, D))
         out = np.zeros((M, A, D, C), np.float32)
-        best = rep.scores.reshape(M, -1).argmax(axis=1)
-        a, d = np.unravel_index(best, (A, D))
-        out[np.arange(M), a, d, types] = rep.scores[np.arange(M), a, d]
+        out[m, a, d, types] = cand[m, a, d]
         return out
     if decision is not None:
         score = decision.predict(rep.features())

@@ -17,6 +17,8 @@ from multigrasp.errors import EmptyWorkspaceError, InvalidCloudError, InvalidPar
 
 #: Fewer points than this cannot hold a graspable object plus its support.
 MIN_POINTS = 10
+#: Largest voxel grid (cells) counted densely; 16M int64 counters = 128 MB at most.
+DENSE_VOXEL_LIMIT = 16_000_000
 
 
 @dataclass
@@ -148,13 +150,24 @@ def voxel_downsample(points: np.ndarray, voxel_size: float) -> tuple[np.ndarray,
     """Voxel-grid downsampling that keeps the point → voxel map.
 
     points: (R,3) float32 metres. Returns centroids (N,3) float32 and voxel index (R,) int64.
-    Open3D's voxel_down_sample drops the map, which the exact collision check needs.
+    Open3D's voxel_down_sample drops the map, which the exact collision check needs. A camera
+    cloud spans a bounded box, so a dense count over it (linear time) replaces the sort that
+    np.unique would need; very large boxes fall back to the sort.
     """
     keys = np.floor(points / voxel_size).astype(np.int64)
     keys -= keys.min(axis=0)
     dims = keys.max(axis=0) + 1
     flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
-    _, inverse, counts = np.unique(flat, return_inverse=True, return_counts=True)
+    n_cells = int(np.prod(dims))
+    if n_cells <= DENSE_VOXEL_LIMIT:
+        counts_all = np.bincount(flat, minlength=n_cells)
+        occupied = np.flatnonzero(counts_all)
+        lookup = np.zeros(n_cells, np.int64)
+        lookup[occupied] = np.arange(len(occupied))
+        inverse = lookup[flat]
+        counts = counts_all[occupied]
+    else:
+        _, inverse, counts = np.unique(flat, return_inverse=True, return_counts=True)
     sums = np.stack([np.bincount(inverse, weights=points[:, k]) for k in range(3)], axis=1)
     return (sums / counts[:, None]).astype(np.float32), inverse.astype(np.int64)
 
@@ -252,15 +265,21 @@ def preprocess(
         )
     cam = np.zeros(3, np.float32)
     up = None if T is None else T[:3, :3].T @ np.array([0.0, 0.0, 1.0])
-    normals = estimate_normals(vox, cam)
     plane = fit_support_plane(vox, cam, up, rng)
+    normals = np.empty_like(vox)
     if plane is not None:
         on_plane = np.abs(vox @ plane[:3].astype(np.float32) + np.float32(plane[3])) < 0.006
-        # On the table itself PCA normals are reliable; replace them with the plane's exact one
-        # so the representation does not see noise-tilted contacts at object bases.
+        # The plane's own normal is exact on the table, and estimating normals only on the rest
+        # keeps table points out of object-base neighbourhoods (and is most of the speed-up).
         normals[on_plane] = plane[:3].astype(np.float32)
+        off = ~on_plane
+        if off.sum() >= 3:
+            normals[off] = estimate_normals(vox[off], cam)
+        else:
+            normals[off] = plane[:3].astype(np.float32)
     else:
         on_plane = np.zeros(len(vox), bool)
+        normals = estimate_normals(vox, cam)
     return SceneCloud(
         points=vox,
         normals=normals,

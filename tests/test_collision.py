@@ -4,12 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from multigrasp.hands import get_hand
 from multigrasp.service import collision
 from multigrasp.service.grasps import frame_pose
 from multigrasp.service.preprocess import preprocess
-
 
 #: Grasp frame columns: x (approach) = +z, away from the camera; y (closing) = +x; z = +y.
 TOP_DOWN = np.array([[0.0, 0, 1], [1, 0, 0], [0, 1, 0]]).T
@@ -68,8 +66,9 @@ def test_too_narrow_opening_collides(hand):
 def test_hand_through_the_table_collides(hand):
     # Grasp point on the table itself with 5 cm depth: the fingers would go through it.
     q, wrist, app = _grasp(hand, [0, 0, 0.599], width=0.04, depth=0.05)
-    fast, exact_free = _check(_table_cloud(_block([0.2, 0.2, 0.58], [0.02] * 3)), hand, q,
-                              wrist, app, 0.0)
+    fast, exact_free = _check(
+        _table_cloud(_block([0.2, 0.2, 0.58], [0.02] * 3)), hand, q, wrist, app, 0.0
+    )
     assert fast and not exact_free
 
 

@@ -54,14 +54,19 @@ def test_contacts_at_depth_and_width(hand):
     K, J = len(c), len(hand.joint_names)
     assert cfg.q_preshape.shape == cfg.q_grasp.shape == (K, J)
     assert cfg.wrist_in_grasp.shape == (K, 4, 4) and cfg.q_preshape.dtype == np.float32
-    assert cfg.feasible.all()
+    # the width is always reachable; flat-topped clearance limits the depth (max_depth)
+    assert np.all(cfg.max_depth > -np.inf)
+    np.testing.assert_array_equal(cfg.feasible, d <= cfg.max_depth)
     pt, pf = hand.contact_points(cfg.q_preshape, c)
     gt, gf = _to_grasp(cfg, pt), _to_grasp(cfg, pf)
     gap = w + hand.clearance
     np.testing.assert_allclose(gt[:, 0], d, atol=2e-3)
     np.testing.assert_allclose(gf[:, 0], d, atol=2e-3)
-    np.testing.assert_allclose(gt[:, 1], -gap / 2, atol=2e-3)  # thumb on -y
-    np.testing.assert_allclose(gf[:, 1], gap / 2, atol=2e-3)
+    # the pre-shape may open wider than width + clearance (up to 2 cm + one table step),
+    # symmetrically about the grasp point; thumb on -y
+    np.testing.assert_allclose(gt[:, 1], -gf[:, 1], atol=2e-3)
+    assert np.all(gf[:, 1] - gt[:, 1] >= gap - 2e-3)
+    assert np.all(gf[:, 1] - gt[:, 1] <= gap + 0.021 + 2e-3)
     np.testing.assert_allclose(gt[:, 2], 0, atol=2e-3)
     np.testing.assert_allclose(gf[:, 2], 0, atol=2e-3)
     R = cfg.wrist_in_grasp[:, :3, :3].astype(np.float64)
@@ -70,11 +75,10 @@ def test_contacts_at_depth_and_width(hand):
     # smallest pre-shapes of some types close past each other)
     pt2, pf2 = hand.contact_points(cfg.q_grasp, c)
     closing = _to_grasp(cfg, pf2)[:, 1] - _to_grasp(cfg, pt2)[:, 1]
-    assert np.all(closing <= gap + 1e-4)
-    assert np.all(
-        closing[w > hand.type_width_range[c, 0] + 0.03]
-        < gap[w > hand.type_width_range[c, 0] + 0.03] - 0.01
-    )
+    opened = gf[:, 1] - gt[:, 1]
+    assert np.all(closing <= opened + 1e-4)
+    wide = w > hand.type_width_range[c, 0] + 0.03
+    assert np.all(closing[wide] < gap[wide] - 0.01)
 
 
 def test_infeasible_widths_flagged(hand):
@@ -89,28 +93,40 @@ def test_infeasible_widths_flagged(hand):
     assert hand.type_width_range[:, 1].max() >= 0.095  # the hand opens to about 0.10 m
 
 
-def test_unused_fingers_curled_and_palm_offset():
+def test_unused_fingers_tucked_behind_the_palm():
     h = get_hand("inspire")
     C = len(h.grasp_types)
     c = np.arange(C)
     w = np.clip(0.03, h.type_width_range[:, 0] + 1e-3, h.type_width_range[:, 1] - 1e-3)
     cfg = h.grasp_configuration(c, w, np.full(C, 0.02))
     yaw = h.joint_names.index("thumb_yaw_joint")
+    a, b, r = (x.astype(np.float64) for x in h.capsules(cfg.q_preshape))
+    bc, _, bh = (x.astype(np.float64) for x in h.boxes(cfg.q_preshape))
+    palm = h.link_names.index("palm")
+    W = cfg.wrist_in_grasp.astype(np.float64)
+
+    def gx(p):  # grasp-frame x of wrist-frame points (K, N, 3)
+        return np.einsum("kj,knj->kn", W[:, 0, :3], p) + W[:, 0, None, 3]
+
+    ends_x = np.concatenate([gx(a), gx(b)], 1) + np.r_[r, r][None]  # (K, 2Nc) deepest x
+    ends_link = np.r_[h._cap_link, h._cap_link]
+    palm_x = ends_x[:, ends_link == palm].max(1)
     for g in h.grasp_types:
+        k = g.index
+        assert cfg.q_preshape[k, yaw] == pytest.approx(g.thumb_rotation)
         for f in ("index", "middle", "ring", "little"):
-            q = cfg.q_preshape[g.index, h.joint_names.index(f"{f}_proximal_joint")]
             if f in g.fingers:
-                assert q < 1.47 - 1e-3
-            else:
-                assert q == pytest.approx(1.47)
-        assert cfg.q_preshape[g.index, yaw] == pytest.approx(g.thumb_rotation)
-    # palm-face centre in the grasp frame: behind the object, closer for deeper wraps
-    palm = np.tile([0.0125, 0.0, 0.065], (C, 1))
-    x = _to_grasp(cfg, palm)[:, 0]
-    by_wrap = [x[[g.wrap == lv for g in h.grasp_types]].mean() for lv in range(4)]
-    assert all(v < 0 for v in x)
-    assert by_wrap == sorted(by_wrap)  # tip types hold the palm furthest back
-    assert by_wrap[3] > -0.03
+                continue
+            links = [h.link_names.index(f"{f}_{s}") for s in ("proximal", "intermediate")]
+            top = ends_x[k, np.isin(ends_link, links)].max()
+            # a feasible grasp keeps the unused fingers, like the palm, above the object's top
+            # (x <= -5 mm over the whole closing plane, not only over the object's footprint)
+            if cfg.feasible[k]:
+                assert top <= -0.005 + 1e-4, (g.name, f)
+        if cfg.feasible[k]:
+            assert palm_x[k] <= -0.005 + 1e-4
+    assert cfg.feasible.sum() >= 8
+    assert len(bh) == 1 and np.all(gx(bc)[cfg.feasible] < 0)  # palm box behind the object
 
 
 def _capsule_samples(a, b, r, rng, n):
@@ -196,3 +212,94 @@ def test_inspire_declares_the_default_taxonomy():
     appr = tuple(p.grasp_types[4 * w].approach_angle for w in range(4))
     declared = [g.model_dump(exclude={"open", "closed"}) for g in p.grasp_types]
     assert declared == default_taxonomy(rot, appr)
+
+
+W_GRID = (0.02, 0.03, 0.05, 0.07, 0.09)
+
+
+def _hand_samples(h, q, rng, n=300):
+    """Random points (K, N, 3) inside the posed capsules and boxes, wrist frame."""
+    a, b, r = (x.astype(np.float64) for x in h.capsules(q))
+    bc, bR, bh = (x.astype(np.float64) for x in h.boxes(q))
+    pts = []
+    for i in range(len(r)):
+        t = rng.uniform(0, 1, (n, 1))
+        v = rng.normal(size=(n, 3))
+        v /= np.linalg.norm(v, axis=1, keepdims=True)
+        rad = r[i] * rng.uniform(0, 1, (n, 1)) ** (1 / 3)
+        pts.append(a[:, i, None] + t * (b[:, i, None] - a[:, i, None]) + v * rad)
+    for i in range(len(bh)):
+        u = rng.uniform(-1, 1, (5 * n, 3))
+        pts.append(bc[:, i, None] + (u * bh[i]) @ np.swapaxes(bR[:, i], 1, 2))
+    return np.concatenate(pts, 1)
+
+
+def test_feasible_preshapes_clear_a_flat_topped_block():
+    """Acceptance: every feasible (type, width, depth) keeps the pre-shaped hand out of a 4 cm
+    long block of the object's width under the grasp point, except at the two contacts."""
+    h = get_hand("inspire")
+    rng = np.random.default_rng(0)
+    C = len(h.grasp_types)
+    c = np.repeat(np.arange(C), len(W_GRID) * len(DEPTHS))
+    w = np.tile(np.repeat(W_GRID, len(DEPTHS)), C)
+    d = np.tile(DEPTHS, C * len(W_GRID))
+    cfg = h.grasp_configuration(c, w, d)
+    f = np.flatnonzero(cfg.feasible)
+    assert len(f) > 0
+    W = cfg.wrist_in_grasp[f].astype(np.float64)
+    P = _hand_samples(h, cfg.q_preshape[f], rng)
+    G = np.einsum("kij,knj->kni", W[:, :3, :3], P) + W[:, None, :3, 3]
+    pt, pf = h.contact_points(cfg.q_preshape[f], c[f])
+    gt = np.einsum("kij,kj->ki", W[:, :3, :3], pt) + W[:, :3, 3]
+    gf = np.einsum("kij,kj->ki", W[:, :3, :3], pf) + W[:, :3, 3]
+    inside = (
+        (np.abs(G[..., 1]) < w[f, None] / 2)
+        & (np.abs(G[..., 2]) < 0.02)
+        & (G[..., 0] > 0)
+        & (G[..., 0] < d[f, None])
+    )
+    near = (np.linalg.norm(G - gt[:, None], axis=2) < 0.003) | (
+        np.linalg.norm(G - gf[:, None], axis=2) < 0.003
+    )
+    bad = np.flatnonzero((inside & ~near).any(1))
+    assert len(bad) == 0, [(h.grasp_types[c[f[k]]].name, w[f[k]], d[f[k]]) for k in bad]
+
+
+def test_flat_top_clearance_leaves_enough_types():
+    h = get_hand("inspire")
+    C = len(h.grasp_types)
+    cfg = h.grasp_configuration(np.arange(C), np.full(C, 0.04), np.full(C, 0.02))
+    assert cfg.feasible.sum() >= 8
+    tip_pad = [g.index for g in h.grasp_types if g.wrap <= 1]
+    for width in (0.02, 0.03, 0.04, 0.05):
+        for depth in (0.01, 0.02, 0.03):
+            ok = h.grasp_configuration(np.array(tip_pad), width, depth).feasible
+            assert ok.any(), (width, depth)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="wide objects (w 0.06-0.08) admit no tip/pad pre-shape at 2-3 cm depth on a flat top: "
+    "the opened fingers lean over the object; needs a thumb-yaw / per-finger search",
+)
+def test_flat_top_tip_or_pad_up_to_8cm():
+    h = get_hand("inspire")
+    tip_pad = [g.index for g in h.grasp_types if g.wrap <= 1]
+    for width in (0.06, 0.07, 0.08):
+        for depth in (0.01, 0.02, 0.03):
+            ok = h.grasp_configuration(np.array(tip_pad), width, depth).feasible
+            assert ok.any(), (width, depth)
+
+
+def test_grasp_configuration_is_fast():
+    import time
+
+    h = get_hand("inspire")
+    rng = np.random.default_rng(0)
+    K = 2000
+    c, w, d = rng.integers(0, 16, K), rng.uniform(0.01, 0.09, K), rng.choice(DEPTHS, K)
+    h.grasp_configuration(c, w, d)
+    t = time.perf_counter()
+    for _ in range(5):
+        h.grasp_configuration(c, w, d)
+    assert (time.perf_counter() - t) / 5 < 0.015

@@ -7,6 +7,11 @@ import json
 import numpy as np
 import pytest
 import trimesh
+from multigrasp.service import collision
+from multigrasp.service.cli import main as cli_main
+from multigrasp.service.planner import Planner
+from multigrasp.service.response import plan_response
+from multigrasp.sim.scenes import make_scene
 
 from multigrasp.errors import (
     EmptyWorkspaceError,
@@ -15,11 +20,6 @@ from multigrasp.errors import (
     UnknownGraspTypeError,
     UnknownHandError,
 )
-from multigrasp.service import collision
-from multigrasp.service.cli import main as cli_main
-from multigrasp.service.planner import Planner
-from multigrasp.service.response import plan_response
-from multigrasp.sim.scenes import make_scene
 
 
 @pytest.fixture(scope="module")
@@ -116,9 +116,22 @@ def test_prior_is_declared_and_augment_runs(planner: Planner):
     body = plan_response(res, include_geometry=True)
     g0 = body["grasps"][0]
     for key in (
-        "rank", "score", "antipodal_score", "grasp_type", "grasp_type_index", "angle_index",
-        "depth_index", "width", "depth", "grasp_pose", "hand_pose", "pregrasp_hand_pose",
-        "posture", "collision_free", "representation", "geometry",
+        "rank",
+        "score",
+        "antipodal_score",
+        "grasp_type",
+        "grasp_type_index",
+        "angle_index",
+        "depth_index",
+        "width",
+        "depth",
+        "grasp_pose",
+        "hand_pose",
+        "pregrasp_hand_pose",
+        "posture",
+        "collision_free",
+        "representation",
+        "geometry",
     ):
         assert key in g0
     assert {"type"} <= set(g0["geometry"][0]) and g0["geometry"][0]["type"] in ("capsule", "box")

@@ -44,6 +44,9 @@ packed into the reduced integer keys.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 import torch
 from scipy.spatial import cKDTree
@@ -59,6 +62,12 @@ _NEUTRAL = _QZERO * 1024  # key of y = 0 at sorted position 0
 _NORMAL_VIEW_BONUS = 0.05  # score margin a tilted view needs to replace the inward normal
 _MIN_TANGENT = 0.003  # shortest / longest contact-to-contact segment taken as a boundary tangent
 _MAX_TANGENT = 0.03
+
+
+def _inference(fn: Callable[[int, int], None], lo: int, hi: int) -> None:
+    """``fn(lo, hi)`` under ``torch.inference_mode`` (a thread-local mode: set it per worker)."""
+    with torch.inference_mode():
+        fn(lo, hi)
 
 
 def voxel_representatives(points: np.ndarray, voxel: float) -> np.ndarray:
@@ -179,6 +188,20 @@ class AnalyticRepresentation:
         self._needed_radius = np.sqrt(lead**2 + half_reach**2 + self.finger_half_height**2)
         self.radius = float(self._needed_radius[-1]) + 1e-3
         self._edge_slack = float(neighbour_voxel or 0.005)
+        # Per-angle projection rows: y scaled into key units plus the key offset, then z.
+        cos = np.cos(self.angles).astype(np.float64)
+        sin = np.sin(self.angles).astype(np.float64)
+        proj = np.zeros((2 * self.num_angles, 3), np.float32)
+        a = self.num_angles
+        proj[:a, 0], proj[:a, 1], proj[:a, 2] = cos * _QSCALE, sin * _QSCALE, _QZERO + 0.5
+        proj[a:, 0], proj[a:, 1] = -sin, cos
+        self._proj = torch.from_numpy(proj)
+        self._positions = torch.arange(self.max_neighbours, dtype=torch.int32) - _NEUTRAL
+        self._x_min_t = torch.tensor([self.x_min], dtype=torch.float32)
+        self._depths_t = torch.from_numpy(self.depths.copy())
+        theta = np.arange(2 * a, dtype=np.float64) * np.pi / a
+        self._dir_cos = np.cos(theta).astype(np.float32)[:, None]  # directed angles, (2A,1)
+        self._dir_sin = np.sin(theta).astype(np.float32)[:, None]
 
     # ------------------------------------------------------------------ public API
 
@@ -218,9 +241,10 @@ class AnalyticRepresentation:
             cloud, cloud_normals = points, normals
             cloud_tree = tree if tree is not None else cKDTree(points)
 
+        threads = max(1, int(self.num_threads or torch.get_num_threads()))
         k = self.max_neighbours
         dist, nbr = cloud_tree.query(
-            seeds, k=k - 1, distance_upper_bound=self.radius, workers=self.num_threads or 1
+            seeds, k=k - 1, distance_upper_bound=self.radius, workers=threads
         )
         # A full neighbour list may have left points out: only the K-th distance is known covered.
         covered_radius = np.where(np.isfinite(dist[:, -1]), dist[:, -1], np.inf)
@@ -245,28 +269,39 @@ class AnalyticRepresentation:
         scores = np.empty((m, a, d), np.float32)
         widths = np.empty((m, a, d), np.float32)
         best_view = np.empty((m,), np.int64)
+        frames32 = frames.astype(np.float32)
+
+        def run(lo: int, hi: int) -> None:
+            s, w = self._chunk(
+                rel[lo:hi], nrm[lo:hi], pad[lo:hi], frames32[lo:hi], safe_half[lo:hi]
+            )
+            # Best view by best score, mean score breaking ties; the inward normal keeps the
+            # seed unless a tilted view is clearly better.
+            key = s.max(axis=(2, 3)) + 1e-3 * s.mean(axis=(2, 3))  # (Mc,V)
+            key[:, 0] += _NORMAL_VIEW_BONUS
+            best = np.argmax(key, axis=1)
+            rows = np.arange(hi - lo)
+            scores[lo:hi] = s[rows, best]
+            widths[lo:hi] = w[rows, best]
+            best_view[lo:hi] = best
+
+        bounds = [(lo, min(lo + self.chunk_size, m)) for lo in range(0, m, self.chunk_size)]
+        workers = min(threads, len(bounds))
         previous_threads = torch.get_num_threads()
-        if self.num_threads:
-            torch.set_num_threads(self.num_threads)
+        # Chunks run on a pool of single-threaded workers: every step (numpy's included) then
+        # uses all cores, and a core taken by another process slows one worker rather than
+        # stalling an OpenMP barrier.
+        torch.set_num_threads(1 if workers > 1 else threads)
         try:
             with torch.inference_mode():
-                for lo in range(0, m, self.chunk_size):
-                    hi = min(lo + self.chunk_size, m)
-                    s, w = self._chunk(
-                        rel[lo:hi], nrm[lo:hi], pad[lo:hi], frames[lo:hi], safe_half[lo:hi]
-                    )
-                    # Best view by best score, mean score breaking ties; the inward normal
-                    # keeps the seed unless a tilted view is clearly better.
-                    key = s.max(axis=(2, 3)) + 1e-3 * s.mean(axis=(2, 3))  # (Mc,V)
-                    key[:, 0] += _NORMAL_VIEW_BONUS
-                    best = np.argmax(key, axis=1)
-                    rows = np.arange(hi - lo)
-                    scores[lo:hi] = s[rows, best]
-                    widths[lo:hi] = w[rows, best]
-                    best_view[lo:hi] = best
+                if workers > 1:
+                    with ThreadPoolExecutor(workers, initializer=torch.set_num_threads, initargs=(1,)) as pool:
+                        list(pool.map(lambda b: _inference(run, *b), bounds))
+                else:
+                    for lo, hi in bounds:
+                        run(lo, hi)
         finally:
-            if self.num_threads:
-                torch.set_num_threads(previous_threads)
+            torch.set_num_threads(previous_threads)
 
         return Representation(
             points=seeds.astype(np.float32),
@@ -332,10 +367,11 @@ class AnalyticRepresentation:
         """Scores and widths of a block of seeds for every view.
 
         Args:
-            rel: (C,K,3) neighbour positions relative to the seed (neighbour 0 = seed), metres.
-            nrm: (C,K,3) neighbour unit normals, cloud frame.
+            rel: (C,K,3) float32 neighbour positions relative to the seed (neighbour 0 = seed),
+                metres.
+            nrm: (C,K,3) float32 neighbour unit normals, cloud frame.
             pad: (C,K) bool, padding slots.
-            frames: (C,V,3,3) angle-0 view frames, rows x, y, z axes.
+            frames: (C,V,3,3) float32 angle-0 view frames, rows x, y, z axes.
             safe_half: (C,D) float32 half-width (metres) up to which the neighbour list covers
                 the slab at that depth; inf where the list is complete.
 
@@ -347,73 +383,87 @@ class AnalyticRepresentation:
         a, d = self.num_angles, self.depths.shape[0]
         h = self.finger_half_height
 
-        fr = torch.from_numpy(frames.astype(np.float32))  # (C,V,3,3)
+        fr = torch.from_numpy(frames)  # (C,V,3,3)
         loc = torch.matmul(torch.from_numpy(rel)[:, None], fr.transpose(-1, -2))  # (C,V,K,3)
-        pad_t = torch.from_numpy(pad)[:, None, :].expand(c, v, k)
-        x = loc[..., 0].masked_fill(pad_t, _FAR)
+        x = loc[..., 0].masked_fill(torch.from_numpy(pad)[:, None, :], _FAR)
         # numpy's introsort is ~4x faster than torch.sort here and deterministic; ties in x
-        # need no particular order.
+        # need no particular order. Padding sorts last (x = _FAR, past every bucket), so its
+        # (y, z) is never read.
         order = torch.from_numpy(np.argsort(x.numpy(), axis=-1))  # (C,V,K)
         xs = torch.gather(x, 2, order)
         yz = torch.gather(loc[..., 1:], 2, order[..., None].expand(c, v, k, 2))
-        yz = yz.masked_fill(torch.gather(pad_t, 2, order)[..., None], 0.0)
 
         # Bucket bounds along the sorted x: [x_min, d0], (d0, d1], ..., (d_{D-2}, d_{D-1}].
-        start = torch.searchsorted(xs, torch.full((c, v, 1), self.x_min), right=False)
-        ends = torch.searchsorted(
-            xs, torch.from_numpy(self.depths).expand(c, v, d).contiguous(), right=True
-        )
-        bounds = torch.cat([start, ends], dim=-1)  # (C,V,D+1)
+        cuts = torch.cat([self._x_min_t.expand(c, v, 1), self._depths_t.expand(c, v, d)], -1)
+        bounds = torch.searchsorted(xs, cuts.contiguous(), right=True)
+        bounds[..., 0] = torch.searchsorted(xs, self._x_min_t.expand(c, v, 1).contiguous())[..., 0]
+        bnd = bounds.numpy()  # (C,V,D+1)
 
         # One batched matmul gives, per angle, y scaled straight into key units (with the key
         # offset riding on a constant row) and z for the slab test.
-        cos = np.cos(self.angles).astype(np.float64)
-        sin = np.sin(self.angles).astype(np.float64)
-        scale = _QSCALE
-        proj = np.zeros((2 * a, 3), np.float32)
-        proj[:a, 0], proj[:a, 1], proj[:a, 2] = cos * scale, sin * scale, _QZERO + 0.5
-        proj[a:, 0], proj[a:, 1] = -sin, cos
         rows = torch.cat([yz.transpose(-1, -2), torch.ones(c, v, 1, k)], dim=2)  # (C,V,3,K)
-        out = torch.matmul(torch.from_numpy(proj), rows)  # (C,V,2A,K)
-        outside = out[:, :, a:].abs_() > h  # (C,V,A,K)
+        out = torch.matmul(self._proj, rows)  # (C,V,2A,K)
+        # Keys relative to the neutral key (y = 0 at sorted position 0), int32:
+        # (floor(y key) - _QZERO) * 1024 + sorted position, written into one buffer whose last
+        # slot is the neutral key (0) that reduceat may land on.
+        n = c * v * a * k
+        buf = torch.empty(n + 1, dtype=torch.int32)
+        buf[n] = 0
+        keys = buf[:n].view(c, v, a, k)
         q = out[:, :, :a].to(torch.int32)  # floor: the offset keeps it positive
-        keys = torch.add(torch.arange(k, dtype=torch.int32), q, alpha=1024)
-        # Points outside the slab take the key of y = 0 at sorted position 0: neutral for both
-        # max and min because the seed (y = 0) is always in the first bucket, and a side whose
-        # extreme is y = 0 is infeasible whichever point it names.
-        keys.masked_fill_(outside, _NEUTRAL)
+        torch.add(self._positions, q, alpha=1024, out=keys)
+        # Points outside the slab take the neutral key: neutral for both max and min because
+        # the seed (y = 0) is always in the first bucket, and a side whose extreme is y = 0 is
+        # infeasible whichever point it names. (A multiply by the mask is much faster than a
+        # masked fill.)
+        inside = np.abs(out.numpy()[:, :, a:]) <= h
+        keys.mul_(torch.from_numpy(inside))
 
-        flat = np.append(keys.numpy().reshape(-1), np.int32(_NEUTRAL))
-        base = (np.arange(c * v * a, dtype=np.int64) * k).reshape(c, v, a, 1)
-        idx = (base + bounds.numpy()[:, :, None, :]).reshape(-1)
+        flat = buf.numpy()
+        idx = (np.arange(c * v * a, dtype=np.int64) * k).reshape(c, v, a, 1) + bnd[:, :, None]
+        idx = idx.reshape(-1)
         kmax = np.maximum.reduceat(flat, idx).reshape(c, v, a, d + 1)[..., :d]
         kmin = np.minimum.reduceat(flat, idx).reshape(c, v, a, d + 1)[..., :d]
-        bnd = bounds.numpy()
         empty = (bnd[..., 1:] == bnd[..., :-1])[:, :, None, :]  # (C,V,1,D)
-        kmax = np.maximum.accumulate(np.where(empty, _NEUTRAL, kmax), axis=-1)
-        kmin = np.minimum.accumulate(np.where(empty, _NEUTRAL, kmin), axis=-1)
+        kmax = np.maximum.accumulate(np.where(empty, 0, kmax), axis=-1)
+        kmin = np.minimum.accumulate(np.where(empty, 0, kmin), axis=-1)
 
         # Directed angles t = 0..2A-1: t < A is side +y of angle t, t >= A side -y of angle t-A.
-        kc = np.concatenate([kmax, kmin], axis=2)  # (C,V,2A,D)
+        kc = np.concatenate([kmax, kmin], axis=2) + np.int32(_NEUTRAL)  # (C,V,2A,D)
         q = kc // 1024 - _QZERO
         extreme = (q / _QSCALE).astype(np.float32)
         extreme[:, :, a:] *= -1.0
         pos = (kc % 1024).astype(np.int64)
 
-        mu = self._contact_mu(pos, order, yz, nrm, frames)  # (C,V,2A,D)
-
         e_pos, e_neg = extreme[:, :, :a], extreme[:, :, a:]
-        raw_width = 2.0 * np.maximum(e_pos, e_neg) + self.width_margin
+        e_max = np.maximum(e_pos, e_neg)
+        raw_width = 2.0 * e_max + self.width_margin
         feasible = (
             (e_pos >= self.min_side)
             & (e_neg >= self.min_side)
             & (raw_width <= self.max_width)
             # A truncated neighbour list hides what lies beyond it: an extreme reaching the
             # covered edge may continue past it, so the cell's width is unknown.
-            & (np.maximum(e_pos, e_neg) < safe_half[:, None, None, :] - self._edge_slack)
+            & (e_max < safe_half[:, None, None, :] - self._edge_slack)
         )
-        mu_cell = np.maximum(np.maximum(mu[:, :, :a], mu[:, :, a:]), 0.1)
-        scores = np.where(feasible, np.clip(1.1 - mu_cell, 0.0, 1.0), 0.0).astype(np.float32)
+        # Friction only matters where the cell is feasible (a small fraction of the cells):
+        # evaluate the two contacts of those cells only.
+        cells = np.flatnonzero(feasible)  # into (C·V, A, D)
+        cv, rest = np.divmod(cells, a * d)
+        ang, dep = np.divmod(rest, d)
+        mu = self._contact_mu(
+            pos,
+            order,
+            yz,
+            nrm,
+            frames,
+            np.concatenate([cv, cv]),
+            np.concatenate([ang, ang + a]),
+            np.concatenate([dep, dep]),
+        )
+        mu_cell = np.maximum(np.maximum(mu[: cells.size], mu[cells.size :]), 0.1)
+        scores = np.zeros((c, v, a, d), np.float32)
+        scores.reshape(-1)[cells] = np.clip(1.1 - mu_cell, 0.0, 1.0)
         widths = np.minimum(raw_width, self.max_width).astype(np.float32)
         return scores, widths
 
@@ -424,57 +474,75 @@ class AnalyticRepresentation:
         yz: torch.Tensor,
         nrm: np.ndarray,
         frames: np.ndarray,
+        cv: np.ndarray,
+        t: np.ndarray,
+        dep: np.ndarray,
     ) -> np.ndarray:
-        """Friction coefficient each contact needs (the rule in the module docstring).
+        """Friction coefficient selected contacts need (the rule in the module docstring).
 
         Args:
             pos: (C,V,2A,D) int64 sorted position of each directed-angle contact.
             order: (C,V,K) int64 tensor, neighbour slot of each sorted position.
             yz: (C,V,K,2) float32 tensor, sorted neighbours' (y, z) in the angle-0 view
                 frame, metres.
-            nrm: (C,K,3) neighbour unit normals, cloud frame.
-            frames: (C,V,3,3) view frames, rows x, y, z axes.
+            nrm: (C,K,3) float32 neighbour unit normals, cloud frame.
+            frames: (C,V,3,3) float32 view frames, rows x, y, z axes.
+            cv, t, dep: (N,) int64 contacts to evaluate: seed·V + view, directed angle, depth.
 
         Returns:
-            (C,V,2A,D) float32 μ ≥ 0 (large where the contact cannot hold).
+            (N,) float32 μ ≥ 0 (large where the contact cannot hold).
         """
         c, v, t2, d = pos.shape
-        flat_pos = torch.from_numpy(pos.reshape(c, v, t2 * d))
-        slot = torch.gather(order, 2, flat_pos)  # (C,V,2A·D)
-        p2 = torch.gather(yz, 2, flat_pos[..., None].expand(c, v, t2 * d, 2))
-        p2 = p2.reshape(c, v, t2, d, 2).numpy()
-        nrm_t = torch.from_numpy(nrm)[:, None].expand(c, v, nrm.shape[1], 3)
-        n_world = torch.gather(nrm_t, 2, slot[..., None].expand(c, v, t2 * d, 3))
-        fr = torch.from_numpy(frames.astype(np.float32)).transpose(-1, -2)
-        n_loc = torch.matmul(n_world, fr).reshape(c, v, t2, d, 3).numpy()
+        k = order.shape[2]
+        pos_flat = pos.reshape(-1)
+        ys = yz[..., 0].contiguous().numpy().reshape(-1)  # sorted (y, z), flat (C·V·K)
+        zs = yz[..., 1].contiguous().numpy().reshape(-1)
+        # Neighbour normals in every view frame, (C,V,K,2) (y, z), and along the seed's
+        # inward normal, (C,K): one small matmul each, then gathers.
+        fr = torch.from_numpy(frames)  # (C,V,3,3) rows x, y, z
+        nt = torch.from_numpy(nrm)
+        n_loc = torch.matmul(nt[:, None], fr[:, :, 1:].transpose(-1, -2)).numpy()
+        n_y = np.ascontiguousarray(n_loc[..., 0]).reshape(-1)
+        n_z = np.ascontiguousarray(n_loc[..., 1]).reshape(-1)
+        n_along = torch.matmul(nt, fr[:, 0, 0, :, None]).numpy().reshape(-1)
+        base = cv * k
+        # Sorted neighbour row of contact (cv, t', dep), as a flat index into pos.
+        row = cv * (t2 * d) + dep
 
-        theta = np.arange(t2, dtype=np.float64) * np.pi / (t2 // 2)
-        ct = np.cos(theta).astype(np.float32)[:, None]  # (2A,1)
-        st = np.sin(theta).astype(np.float32)[:, None]
+        def at(tt: np.ndarray) -> np.ndarray:
+            return base + pos_flat[row + tt * d]
+
+        here = at(t)
+        py, pz = ys[here], zs[here]
+        slot = order.numpy().reshape(-1)[here]
+        ny, nz = n_y[base + slot], n_z[base + slot]
+        along_seed = n_along[(cv // v) * k + slot]
+        ct, st = self._dir_cos[t, 0], self._dir_sin[t, 0]
 
         # 1. Observed normal: angle to the outward closing direction (0, cos θ, sin θ).
-        ny, nz = n_loc[..., 1], n_loc[..., 2]
         cos_a = ny * ct + nz * st
         sin_a = np.sqrt(np.maximum(1.0 - cos_a**2, 0.0))
         mu_obs = np.where(cos_a > 1e-3, sin_a / np.maximum(cos_a, 1e-3), 1e3)
         # Trust is judged against the seed's own inward normal (view 0), not the tilted view:
         # tilting the approach does not change which surfaces the camera saw edge-on.
-        along_seed = np.einsum("cvpj,cj->cvp", n_world.numpy(), frames[:, 0, 0].astype(np.float32))
-        in_plane = np.sqrt(np.maximum(1.0 - along_seed**2, 0.0)).reshape(c, v, t2, d)
+        in_plane = np.sqrt(np.maximum(1.0 - along_seed**2, 0.0))
         trusted = in_plane >= self.in_plane_min
 
         # 2. 2D boundary: one-sided tangents to the neighbouring directed angles' contacts.
-        mu_2d = np.full(pos.shape, -1.0, np.float32)
+        mu_2d = np.full(t.shape, -1.0, np.float32)
         for step in (1, -1):
-            u = np.roll(p2, step, axis=2) - p2  # (C,V,2A,D,2)
+            i1, i2 = at((t - step) % t2), at((t - 2 * step) % t2)
+            uy, uz = ys[i1] - py, zs[i1] - pz
+            length = np.hypot(uy, uz)
             # Coarse sampling often makes the neighbouring angle pick the same point; the next
             # angle over still lies on this side of the boundary.
-            u2 = np.roll(p2, 2 * step, axis=2) - p2
-            short = np.hypot(u[..., 0], u[..., 1]) < _MIN_TANGENT
-            u = np.where(short[..., None], u2, u)
-            along = np.abs(u[..., 0] * ct + u[..., 1] * st)
-            across = np.abs(-u[..., 0] * st + u[..., 1] * ct)
-            length = np.hypot(u[..., 0], u[..., 1])
+            short = length < _MIN_TANGENT
+            if short.any():
+                uy = np.where(short, ys[i2] - py, uy)
+                uz = np.where(short, zs[i2] - pz, uz)
+                length = np.where(short, np.hypot(uy, uz), length)
+            along = np.abs(uy * ct + uz * st)
+            across = np.abs(-uy * st + uz * ct)
             usable = (length >= _MIN_TANGENT) & (length <= _MAX_TANGENT)
             side = along / np.maximum(across, 1e-6)
             mu_2d = np.where(usable, np.maximum(mu_2d, side), mu_2d)

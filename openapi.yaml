@@ -1,0 +1,1458 @@
+openapi: 3.1.0
+info:
+  title: multigrasp
+  description: 'Grasp planning for multi-finger robot hands: one partial-view point cloud in, ranked collision-free
+    grasps (wrist pose, pre-grasp, posture, grasp type) out. Units: metres, radians. Errors are application/problem+json.'
+  version: 0.1.0
+paths:
+  /healthz:
+    get:
+      tags:
+      - operations
+      summary: Healthz
+      description: 'Liveness: the process answers (never needs the token).'
+      operationId: healthz_healthz_get
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Health'
+  /readyz:
+    get:
+      tags:
+      - operations
+      summary: Readyz
+      description: 'Readiness: models loaded, trial store open (never needs the token).'
+      operationId: readyz_readyz_get
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Readiness'
+        '503':
+          description: Service Unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+  /v1/grasps:
+    post:
+      tags:
+      - planning
+      summary: Plan Grasps
+      description: 'Plan ranked, collision-free grasps on one cloud.
+
+
+        JSON (``cloud.points`` or ``cloud.points_b64``) or ``multipart/form-data`` (file
+
+        ``cloud``: .npy/.ply/.pcd, plus a ``params`` JSON field). The body is exactly
+
+        ``multigrasp plan --json``.'
+      operationId: plan_grasps
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/PlanRequest'
+          multipart/form-data:
+            schema:
+              $ref: '#/components/schemas/PlanMultipart'
+        required: true
+      responses:
+        '200':
+          description: ranked grasps
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/PlanResponse'
+        '400':
+          description: Bad Request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '401':
+          description: Unauthorized
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not Found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '413':
+          description: Request Entity Too Large
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '415':
+          description: Unsupported Media Type
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Unprocessable Entity
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '503':
+          description: Service Unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+      security:
+      - HTTPBearer: []
+  /grasps:
+    post:
+      tags:
+      - planning
+      summary: Plan Grasps (alias of POST /v1/grasps)
+      description: 'Plan ranked, collision-free grasps on one cloud.
+
+
+        JSON (``cloud.points`` or ``cloud.points_b64``) or ``multipart/form-data`` (file
+
+        ``cloud``: .npy/.ply/.pcd, plus a ``params`` JSON field). The body is exactly
+
+        ``multigrasp plan --json``.'
+      operationId: plan_grasps_alias
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/PlanRequest'
+          multipart/form-data:
+            schema:
+              $ref: '#/components/schemas/PlanMultipart'
+        required: true
+      responses:
+        '200':
+          description: ranked grasps
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/PlanResponse'
+        '400':
+          description: Bad Request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '401':
+          description: Unauthorized
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not Found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '413':
+          description: Request Entity Too Large
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '415':
+          description: Unsupported Media Type
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Unprocessable Entity
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '503':
+          description: Service Unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+      security:
+      - HTTPBearer: []
+  /v1/trials:
+    post:
+      tags:
+      - trials
+      summary: Post Trial
+      description: 'Record one executed grasp''s outcome; durable (committed to disk) before the 2xx.
+
+
+        ``representation``, the three indices and ``hand`` come from a returned grasp.'
+      operationId: post_trial_v1_trials_post
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/TrialIn'
+        required: true
+      responses:
+        '201':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TrialOut'
+        '200':
+          description: already stored (same trial_id)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TrialOut'
+        '400':
+          description: Bad Request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '401':
+          description: Unauthorized
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not Found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '409':
+          description: Conflict
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '413':
+          description: Request Entity Too Large
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '415':
+          description: Unsupported Media Type
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Unprocessable Entity
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+      security:
+      - HTTPBearer: []
+  /v1/hands:
+    get:
+      tags:
+      - hands
+      summary: List Hands
+      description: The installed hand profiles.
+      operationId: list_hands_v1_hands_get
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                items:
+                  $ref: '#/components/schemas/HandSummary'
+                type: array
+                title: Response List Hands V1 Hands Get
+      security:
+      - HTTPBearer: []
+  /v1/hands/{name}:
+    get:
+      tags:
+      - hands
+      summary: Get Hand Detail
+      description: 'One hand: joints, actuators, grasp types and its full profile.'
+      operationId: get_hand_detail_v1_hands__name__get
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Name
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HandDetail'
+        '401':
+          description: Unauthorized
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not Found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Unprocessable Entity
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+  /v1/models:
+    get:
+      tags:
+      - hands
+      summary: Get Models
+      description: The representation model and each hand's decision model (if one is shipped).
+      operationId: get_models_v1_models_get
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ModelsInfo'
+      security:
+      - HTTPBearer: []
+  /metrics:
+    get:
+      tags:
+      - operations
+      summary: Metrics
+      description: 'Prometheus metrics: requests, latency, planner stages, pool queue depth.'
+      operationId: metrics_metrics_get
+      responses:
+        '200':
+          description: Prometheus text
+          content:
+            text/plain: {}
+      security:
+      - HTTPBearer: []
+components:
+  schemas:
+    BoxOut:
+      properties:
+        type:
+          type: string
+          const: box
+          title: Type
+        center:
+          items:
+            type: number
+          type: array
+          maxItems: 3
+          minItems: 3
+          title: Center
+        rotation:
+          items:
+            items:
+              type: number
+            type: array
+            maxItems: 3
+            minItems: 3
+          type: array
+          maxItems: 3
+          minItems: 3
+          title: Rotation
+        half_extents:
+          items:
+            type: number
+          type: array
+          maxItems: 3
+          minItems: 3
+          title: Half Extents
+      type: object
+      required:
+      - type
+      - center
+      - rotation
+      - half_extents
+      title: BoxOut
+    CapsuleOut:
+      properties:
+        type:
+          type: string
+          const: capsule
+          title: Type
+        a:
+          items:
+            type: number
+          type: array
+          maxItems: 3
+          minItems: 3
+          title: A
+        b:
+          items:
+            type: number
+          type: array
+          maxItems: 3
+          minItems: 3
+          title: B
+        radius:
+          type: number
+          title: Radius
+      type: object
+      required:
+      - type
+      - a
+      - b
+      - radius
+      title: CapsuleOut
+    CloudIn:
+      additionalProperties: false
+      description: 'One point cloud, camera frame, metres: ``points`` or ``points_b64``, not both.'
+      properties:
+        points:
+          anyOf:
+          - items:
+              maxItems: 3
+              minItems: 3
+              prefixItems:
+              - type: number
+              - type: number
+              - type: number
+              type: array
+            type: array
+          - type: 'null'
+          default: null
+          description: N×3 coordinates (m)
+          title: Points
+        points_b64:
+          anyOf:
+          - type: string
+          - type: 'null'
+          default: null
+          description: base64 of N×3 little-endian float32 (12·N bytes), row-major
+          title: Points B64
+        colors:
+          anyOf:
+          - items:
+              maxItems: 3
+              minItems: 3
+              prefixItems:
+              - type: number
+              - type: number
+              - type: number
+              type: array
+            type: array
+          - type: 'null'
+          default: null
+          description: N×3 RGB in [0, 1] (unused for now)
+          title: Colors
+        colors_b64:
+          anyOf:
+          - type: string
+          - type: 'null'
+          default: null
+          description: base64 of N×3 little-endian float32
+          title: Colors B64
+      title: CloudIn
+      type: object
+    DecisionInfo:
+      properties:
+        hand:
+          type: string
+          title: Hand
+        name:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Name
+        card:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Card
+          description: the model card, null without a model
+      type: object
+      required:
+      - hand
+      - name
+      - card
+      title: DecisionInfo
+    GraspOut:
+      properties:
+        rank:
+          type: integer
+          title: Rank
+          description: 1 = best
+        score:
+          type: number
+          title: Score
+          description: ranking score in [0, 1]
+        antipodal_score:
+          type: number
+          title: Antipodal Score
+          description: the parallel grasp's antipodal score in [0, 1]
+        grasp_type:
+          type: string
+          title: Grasp Type
+        grasp_type_index:
+          type: integer
+          title: Grasp Type Index
+          description: c, index into the hand's grasp types
+        angle_index:
+          type: integer
+          title: Angle Index
+          description: a, in-plane angle θ = a·π/A
+        depth_index:
+          type: integer
+          title: Depth Index
+          description: d, index into the depths
+        width:
+          type: number
+          title: Width
+          description: opening between the contacts (m)
+        depth:
+          type: number
+          title: Depth
+          description: fingertip depth past the grasp point (m)
+        grasp_pose:
+          $ref: '#/components/schemas/Pose'
+          description: x = approach, y = closing (GraspNet convention)
+        hand_pose:
+          $ref: '#/components/schemas/Pose'
+          description: the wrist (arm flange) at the grasp
+        pregrasp_hand_pose:
+          $ref: '#/components/schemas/Pose'
+          description: the wrist before the approach
+        posture:
+          $ref: '#/components/schemas/Postures'
+        collision_free:
+          type: boolean
+          title: Collision Free
+        representation:
+          items:
+            items:
+              items:
+                type: number
+              type: array
+            type: array
+          type: array
+          title: Representation
+          description: A×D×2 seed representation
+        geometry:
+          anyOf:
+          - items:
+              anyOf:
+              - $ref: '#/components/schemas/CapsuleOut'
+              - $ref: '#/components/schemas/BoxOut'
+            type: array
+          - type: 'null'
+          title: Geometry
+          description: posed collision primitives (include_geometry)
+      type: object
+      required:
+      - rank
+      - score
+      - antipodal_score
+      - grasp_type
+      - grasp_type_index
+      - angle_index
+      - depth_index
+      - width
+      - depth
+      - grasp_pose
+      - hand_pose
+      - pregrasp_hand_pose
+      - posture
+      - collision_free
+      - representation
+      title: GraspOut
+      description: One ranked grasp; ``representation`` and the three indices are what a trial needs.
+    GraspTypeOut:
+      properties:
+        index:
+          type: integer
+          title: Index
+        name:
+          type: string
+          title: Name
+        fingers:
+          items:
+            type: string
+          type: array
+          title: Fingers
+        wrap:
+          type: integer
+          title: Wrap
+      type: object
+      required:
+      - index
+      - name
+      - fingers
+      - wrap
+      title: GraspTypeOut
+    HandDetail:
+      properties:
+        name:
+          type: string
+          title: Name
+        description:
+          type: string
+          title: Description
+        num_joints:
+          type: integer
+          title: Num Joints
+        actuators:
+          items:
+            type: string
+          type: array
+          title: Actuators
+        num_grasp_types:
+          type: integer
+          title: Num Grasp Types
+        width_range:
+          items:
+            type: number
+          type: array
+          title: Width Range
+          description: '[min, max] m'
+        ranking:
+          type: string
+          enum:
+          - decision-model
+          - antipodal-prior
+          title: Ranking
+        joints:
+          items:
+            type: string
+          type: array
+          title: Joints
+        grasp_types:
+          items:
+            $ref: '#/components/schemas/GraspTypeOut'
+          type: array
+          title: Grasp Types
+        profile:
+          additionalProperties: true
+          type: object
+          title: Profile
+          description: the full profile (can be sent inline)
+      type: object
+      required:
+      - name
+      - description
+      - num_joints
+      - actuators
+      - num_grasp_types
+      - width_range
+      - ranking
+      - joints
+      - grasp_types
+      - profile
+      title: HandDetail
+    HandSummary:
+      properties:
+        name:
+          type: string
+          title: Name
+        description:
+          type: string
+          title: Description
+        num_joints:
+          type: integer
+          title: Num Joints
+        actuators:
+          items:
+            type: string
+          type: array
+          title: Actuators
+        num_grasp_types:
+          type: integer
+          title: Num Grasp Types
+        width_range:
+          items:
+            type: number
+          type: array
+          title: Width Range
+          description: '[min, max] m'
+        ranking:
+          type: string
+          enum:
+          - decision-model
+          - antipodal-prior
+          title: Ranking
+      type: object
+      required:
+      - name
+      - description
+      - num_joints
+      - actuators
+      - num_grasp_types
+      - width_range
+      - ranking
+      title: HandSummary
+    Health:
+      properties:
+        status:
+          type: string
+          const: ok
+          title: Status
+        version:
+          type: string
+          title: Version
+      type: object
+      required:
+      - status
+      - version
+      title: Health
+    ModelsInfo:
+      properties:
+        representation:
+          $ref: '#/components/schemas/RepresentationInfo'
+        decision:
+          items:
+            $ref: '#/components/schemas/DecisionInfo'
+          type: array
+          title: Decision
+      type: object
+      required:
+      - representation
+      - decision
+      title: ModelsInfo
+    ModelsOut:
+      properties:
+        representation:
+          type: string
+          title: Representation
+        decision:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Decision
+        ranking:
+          type: string
+          enum:
+          - decision-model
+          - antipodal-prior
+          - explore
+          title: Ranking
+      type: object
+      required:
+      - representation
+      - decision
+      - ranking
+      title: ModelsOut
+    PlanMultipart:
+      description: '``POST /v1/grasps`` as ``multipart/form-data``: a cloud file plus JSON options.'
+      properties:
+        cloud:
+          description: 'the cloud file: .npy (N×3 or N×6, no pickles), .ply or .pcd'
+          format: binary
+          title: Cloud
+          type: string
+        params:
+          anyOf:
+          - type: string
+          - type: 'null'
+          default: null
+          description: JSON object of the same options as the JSON body (no cloud)
+          title: Params
+      required:
+      - cloud
+      title: PlanMultipart
+      type: object
+    PlanOptionsIn:
+      additionalProperties: false
+      description: The planner options of DESIGN §9 (the fields of ``PlanOptions``).
+      properties:
+        hand:
+          anyOf:
+          - type: string
+          - additionalProperties: true
+            type: object
+          default: inspire
+          description: a shipped profile name (GET /v1/hands) or an inline profile
+          title: Hand
+        top_k:
+          default: 10
+          description: grasps returned
+          maximum: 100
+          minimum: 1
+          title: Top K
+          type: integer
+        max_candidates:
+          default: 500
+          description: cells kept before collision
+          maximum: 5000
+          minimum: 1
+          title: Max Candidates
+          type: integer
+        collision_check:
+          default: true
+          title: Collision Check
+          type: boolean
+        grasp_types:
+          anyOf:
+          - items:
+              anyOf:
+              - type: string
+              - type: integer
+            minItems: 1
+            type: array
+          - type: 'null'
+          default: null
+          description: allowed grasp types (names or indices); default all
+          title: Grasp Types
+        mode:
+          default: exploit
+          description: explore = the paper's data-collection policy
+          enum:
+          - exploit
+          - explore
+          title: Mode
+          type: string
+        augment:
+          default: 0
+          description: random rigid copies of the cloud
+          maximum: 10
+          minimum: 0
+          title: Augment
+          type: integer
+        include_geometry:
+          default: false
+          description: return posed collision primitives
+          title: Include Geometry
+          type: boolean
+        seed:
+          anyOf:
+          - maximum: 9223372036854775807
+            minimum: 0
+            type: integer
+          - type: 'null'
+          default: null
+          description: random seed
+          title: Seed
+        camera_pose:
+          anyOf:
+          - items:
+              items:
+                type: number
+              maxItems: 4
+              minItems: 4
+              type: array
+            maxItems: 4
+            minItems: 4
+            type: array
+          - type: 'null'
+          default: null
+          description: 4×4 rigid camera→world transform (row-major)
+          title: Camera Pose
+        workspace:
+          anyOf:
+          - $ref: '#/components/schemas/WorkspaceIn'
+          - type: 'null'
+          default: null
+        num_seeds:
+          default: 1024
+          description: grasp points sampled
+          maximum: 4096
+          minimum: 16
+          title: Num Seeds
+          type: integer
+        approach_distance:
+          default: 0.1
+          description: pre-grasp stand-off (m)
+          maximum: 0.3
+          minimum: 0.0
+          title: Approach Distance
+          type: number
+      title: PlanOptionsIn
+      type: object
+    PlanRequest:
+      additionalProperties: false
+      description: '``POST /v1/grasps`` as JSON: the cloud plus the options.'
+      examples:
+      - cloud:
+          points:
+          - - 0.01
+            - -0.02
+            - 0.61
+          - - 0.012
+            - -0.02
+            - 0.612
+          - - 0.014
+            - -0.018
+            - 0.611
+        hand: inspire
+        top_k: 5
+        workspace:
+          max:
+          - 0.3
+          - 0.3
+          - 1.0
+          min:
+          - -0.3
+          - -0.3
+          - 0.2
+      - cloud:
+          points_b64: AAAAAAAAAAAAAAAA...
+        mode: explore
+        top_k: 10
+      properties:
+        hand:
+          anyOf:
+          - type: string
+          - additionalProperties: true
+            type: object
+          default: inspire
+          description: a shipped profile name (GET /v1/hands) or an inline profile
+          title: Hand
+        top_k:
+          default: 10
+          description: grasps returned
+          maximum: 100
+          minimum: 1
+          title: Top K
+          type: integer
+        max_candidates:
+          default: 500
+          description: cells kept before collision
+          maximum: 5000
+          minimum: 1
+          title: Max Candidates
+          type: integer
+        collision_check:
+          default: true
+          title: Collision Check
+          type: boolean
+        grasp_types:
+          anyOf:
+          - items:
+              anyOf:
+              - type: string
+              - type: integer
+            minItems: 1
+            type: array
+          - type: 'null'
+          default: null
+          description: allowed grasp types (names or indices); default all
+          title: Grasp Types
+        mode:
+          default: exploit
+          description: explore = the paper's data-collection policy
+          enum:
+          - exploit
+          - explore
+          title: Mode
+          type: string
+        augment:
+          default: 0
+          description: random rigid copies of the cloud
+          maximum: 10
+          minimum: 0
+          title: Augment
+          type: integer
+        include_geometry:
+          default: false
+          description: return posed collision primitives
+          title: Include Geometry
+          type: boolean
+        seed:
+          anyOf:
+          - maximum: 9223372036854775807
+            minimum: 0
+            type: integer
+          - type: 'null'
+          default: null
+          description: random seed
+          title: Seed
+        camera_pose:
+          anyOf:
+          - items:
+              items:
+                type: number
+              maxItems: 4
+              minItems: 4
+              type: array
+            maxItems: 4
+            minItems: 4
+            type: array
+          - type: 'null'
+          default: null
+          description: 4×4 rigid camera→world transform (row-major)
+          title: Camera Pose
+        workspace:
+          anyOf:
+          - $ref: '#/components/schemas/WorkspaceIn'
+          - type: 'null'
+          default: null
+        num_seeds:
+          default: 1024
+          description: grasp points sampled
+          maximum: 4096
+          minimum: 16
+          title: Num Seeds
+          type: integer
+        approach_distance:
+          default: 0.1
+          description: pre-grasp stand-off (m)
+          maximum: 0.3
+          minimum: 0.0
+          title: Approach Distance
+          type: number
+        cloud:
+          $ref: '#/components/schemas/CloudIn'
+      required:
+      - cloud
+      title: PlanRequest
+      type: object
+    PlanResponse:
+      properties:
+        request_id:
+          type: string
+          title: Request Id
+        hand:
+          type: string
+          title: Hand
+        grasps:
+          items:
+            $ref: '#/components/schemas/GraspOut'
+          type: array
+          title: Grasps
+        timing_ms:
+          additionalProperties:
+            type: number
+          type: object
+          title: Timing Ms
+          description: per planner stage and total (ms)
+        models:
+          $ref: '#/components/schemas/ModelsOut'
+      type: object
+      required:
+      - request_id
+      - hand
+      - grasps
+      - timing_ms
+      - models
+      title: PlanResponse
+      description: The body of ``POST /v1/grasps``, identical to ``multigrasp plan --json``.
+    Pose:
+      properties:
+        position:
+          items:
+            type: number
+          type: array
+          maxItems: 3
+          minItems: 3
+          title: Position
+          description: m
+        rotation:
+          items:
+            items:
+              type: number
+            type: array
+            maxItems: 3
+            minItems: 3
+          type: array
+          maxItems: 3
+          minItems: 3
+          title: Rotation
+          description: 3×3, columns are the frame's axes
+        quaternion:
+          items:
+            type: number
+          type: array
+          maxItems: 4
+          minItems: 4
+          title: Quaternion
+          description: '[x, y, z, w]'
+      type: object
+      required:
+      - position
+      - rotation
+      - quaternion
+      title: Pose
+      description: A rigid pose in the cloud frame.
+    Posture:
+      properties:
+        joints:
+          additionalProperties:
+            type: number
+          type: object
+          title: Joints
+        actuators:
+          additionalProperties:
+            type: number
+          type: object
+          title: Actuators
+      type: object
+      required:
+      - joints
+      - actuators
+      title: Posture
+      description: 'A hand posture: joint angles (rad, by joint) and device units (by actuator).'
+    Postures:
+      properties:
+        preshape:
+          $ref: '#/components/schemas/Posture'
+        grasp:
+          $ref: '#/components/schemas/Posture'
+      type: object
+      required:
+      - preshape
+      - grasp
+      title: Postures
+    Problem:
+      description: '``application/problem+json`` (RFC 9457) body of every error.'
+      examples:
+      - code: invalid_cloud
+        detail: cloud has 1 points; at least 10 are needed
+        status: 422
+        title: Unprocessable Content
+        type: urn:multigrasp:problem:invalid_cloud
+      properties:
+        type:
+          title: Type
+          type: string
+        title:
+          title: Title
+          type: string
+        status:
+          title: Status
+          type: integer
+        detail:
+          title: Detail
+          type: string
+        code:
+          title: Code
+          type: string
+      required:
+      - type
+      - title
+      - status
+      - detail
+      - code
+      title: Problem
+      type: object
+    Readiness:
+      properties:
+        ready:
+          type: boolean
+          title: Ready
+        hands:
+          items:
+            type: string
+          type: array
+          title: Hands
+        pool_size:
+          type: integer
+          title: Pool Size
+        in_flight:
+          type: integer
+          title: In Flight
+        queue_depth:
+          type: integer
+          title: Queue Depth
+        queue_size:
+          type: integer
+          title: Queue Size
+      type: object
+      required:
+      - ready
+      - hands
+      - pool_size
+      - in_flight
+      - queue_depth
+      - queue_size
+      title: Readiness
+    RepresentationInfo:
+      properties:
+        name:
+          type: string
+          title: Name
+        num_angles:
+          type: integer
+          title: Num Angles
+          description: A
+        depths:
+          items:
+            type: number
+          type: array
+          title: Depths
+          description: D depths (m)
+      type: object
+      required:
+      - name
+      - num_angles
+      - depths
+      title: RepresentationInfo
+    TrialIn:
+      additionalProperties: false
+      description: One executed grasp and its outcome (DESIGN §12); the indices come from the grasp.
+      examples:
+      - angle_index: 3
+        depth_index: 1
+        grasp_type_index: 4
+        hand: inspire
+        metadata:
+          object: mug
+          operator: lab-a
+        representation:
+        - - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+        - - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+        - - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+        - - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+        - - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+        - - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+        - - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+        - - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+        - - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+        - - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+        - - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+        - - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+          - - 0.8
+            - 0.04
+        source: real
+        success: true
+        trial_id: cell3-2024-05-01-0001
+      properties:
+        trial_id:
+          anyOf:
+          - maxLength: 128
+            minLength: 1
+            pattern: ^[A-Za-z0-9_.:-]+$
+            type: string
+          - type: 'null'
+          default: null
+          description: client-chosen id; a retried POST with the same id is stored once
+          title: Trial Id
+        hand:
+          description: the `hand` of the plan response
+          title: Hand
+          type: string
+        representation:
+          description: A×D×2, from the grasp
+          items:
+            items:
+              items:
+                type: number
+              type: array
+            type: array
+          title: Representation
+          type: array
+        angle_index:
+          minimum: 0
+          title: Angle Index
+          type: integer
+        depth_index:
+          minimum: 0
+          title: Depth Index
+          type: integer
+        grasp_type_index:
+          minimum: 0
+          title: Grasp Type Index
+          type: integer
+        success:
+          title: Success
+          type: boolean
+        source:
+          default: real
+          enum:
+          - sim
+          - real
+          title: Source
+          type: string
+        request_id:
+          anyOf:
+          - maxLength: 128
+            type: string
+          - type: 'null'
+          default: null
+          description: the plan's request_id
+          title: Request Id
+        metadata:
+          additionalProperties: true
+          description: free JSON metadata
+          title: Metadata
+          type: object
+      required:
+      - hand
+      - representation
+      - angle_index
+      - depth_index
+      - grasp_type_index
+      - success
+      title: TrialIn
+      type: object
+    TrialOut:
+      properties:
+        trial_id:
+          type: string
+          title: Trial Id
+        created:
+          type: boolean
+          title: Created
+          description: false when the trial_id was already stored
+        hand:
+          type: string
+          title: Hand
+        count:
+          type: integer
+          title: Count
+          description: trials stored for this hand
+      type: object
+      required:
+      - trial_id
+      - created
+      - hand
+      - count
+      title: TrialOut
+    WorkspaceIn:
+      additionalProperties: false
+      description: 'An axis-aligned box (m): world frame when ``camera_pose`` is given, else cloud frame.'
+      properties:
+        min:
+          items:
+            type: number
+          maxItems: 3
+          minItems: 3
+          title: Min
+          type: array
+        max:
+          items:
+            type: number
+          maxItems: 3
+          minItems: 3
+          title: Max
+          type: array
+      required:
+      - min
+      - max
+      title: WorkspaceIn
+      type: object
+  securitySchemes:
+    HTTPBearer:
+      type: http
+      description: MULTIGRASP_API_TOKEN, when the server sets one
+      scheme: bearer

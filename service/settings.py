@@ -1,0 +1,50 @@
+"""Service settings (DESIGN §9): every field is read from a ``MULTIGRASP_<NAME>`` env var.
+
+Defaults suit one robot cell on one machine: the service binds to localhost, plans on a few
+threads, and accepts one 640×480 depth frame (307 200 points) with a wide margin.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, SecretStr
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+def _default_pool_size() -> int:
+    return max(1, min(4, os.cpu_count() or 1))
+
+
+class Settings(BaseSettings):
+    """Service configuration; ``Settings()`` reads ``MULTIGRASP_*`` from the environment."""
+
+    model_config = SettingsConfigDict(env_prefix="MULTIGRASP_", extra="ignore")
+
+    host: str = Field("127.0.0.1", description="bind address of `multigrasp serve`")
+    port: int = Field(8080, ge=0, le=65535, description="TCP port of `multigrasp serve`")
+    workers: int = Field(1, ge=1, le=64, description="uvicorn worker processes")
+    pool_size: int = Field(
+        default_factory=_default_pool_size, ge=1, le=256, description="planner threads"
+    )
+    queue_size: int = Field(
+        8, ge=0, le=10_000, description="plan requests that may wait for a free planner thread"
+    )
+    max_body_bytes: int = Field(64 * 2**20, ge=1024, description="largest request body (bytes)")
+    max_points: int = Field(1_500_000, ge=10, description="most points in one cloud")
+    data_dir: Path = Field(Path("data"), description="folder of the trial store trials.sqlite")
+    api_token: SecretStr | None = Field(
+        None, description="when set, every route but /healthz and /readyz needs this bearer token"
+    )
+    log_level: Literal["critical", "error", "warning", "info", "debug"] = "info"
+    retry_after_s: int = Field(1, ge=1, description="Retry-After (s) sent with a 503 pool-full")
+    preload_hands: list[str] | None = Field(
+        None, description="hands (and their models) loaded at start-up; default: all shipped"
+    )
+
+    @property
+    def trials_path(self) -> Path:
+        """The SQLite file of the trial store."""
+        return self.data_dir / "trials.sqlite"
