@@ -31,8 +31,9 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.utils import get_openapi
 from fastapi.responses import JSONResponse, Response
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
-from multigrasp.hands import Hand, get_hand, load_profile, shipped_profiles
+from multigrasp.hands import Hand, get_hand, shipped_profiles
 from multigrasp.service import schemas
+from multigrasp.service.planner import resolve_inline_hand
 from multigrasp.service.pool import PoolFullError, WorkerPool
 from multigrasp.service.settings import Settings
 from multigrasp.service.trials import Trial, TrialConflictError, TrialStore
@@ -376,48 +377,6 @@ def decode_cloud(cloud: schemas.CloudIn, max_points: int) -> tuple[np.ndarray, n
     return points, colors
 
 
-_PLY_SIZES = {
-    **dict.fromkeys(("char", "uchar", "int8", "uint8"), 1),
-    **dict.fromkeys(("short", "ushort", "int16", "uint16"), 2),
-    **dict.fromkeys(("int", "uint", "int32", "uint32", "float", "float32"), 4),
-    **dict.fromkeys(("double", "float64"), 8),
-}
-
-
-def check_ply_complete(data: bytes) -> None:
-    """InvalidCloudError unless a PLY file holds all the rows its header declares.
-
-    Open3D reads a truncated PLY "successfully", filling the missing rows with uninitialised
-    memory; so the header is checked here: for a binary file with fixed-size properties the
-    exact body size, for an ASCII file the number of data lines.
-    """
-    end = data.find(b"end_header")
-    if not data.startswith(b"ply") or end < 0:
-        raise InvalidCloudError("not a PLY file: no 'ply ... end_header' header")
-    nl = data.find(b"\n", end)
-    body = data[nl + 1 :] if nl >= 0 else b""
-    fmt, size, rows, count, fixed = "", 0, 0, 0, True
-    for line in data[:end].decode("ascii", "replace").splitlines():
-        words = line.split()
-        if not words:
-            continue
-        if words[0] == "format" and len(words) > 1:
-            fmt = words[1]
-        elif words[0] == "element" and len(words) == 3 and words[2].isdigit():
-            rows += int(words[2])
-            count = int(words[2])
-        elif words[0] == "property" and len(words) >= 3:
-            if words[1] == "list" or words[1] not in _PLY_SIZES:
-                fixed = False
-            else:
-                size += _PLY_SIZES[words[1]] * count
-    if fmt == "ascii":
-        if sum(1 for x in body.splitlines() if x.strip()) < rows:
-            raise InvalidCloudError(f"truncated PLY: fewer than the {rows} rows declared")
-    elif fixed and len(body) < size:
-        raise InvalidCloudError(f"truncated PLY: {len(body)} bytes of data, {size} declared")
-
-
 async def _stream_of(data: bytes) -> AsyncIterator[bytes]:
     yield data
 
@@ -453,23 +412,22 @@ async def parse_multipart(
 
 
 # ----------------------------------------------------------------------------------- planning
-def resolve_hand(spec: str | dict, hands: dict[str, Hand]):
+def resolve_hand(spec: str | dict, hands: dict[str, Hand]) -> str | Hand:
     """A planner hand spec: a loaded hand's name, or a validated inline profile.
 
-    Names are looked up among the loaded hands only, never as file paths.
+    Names are looked up among the loaded hands only, never as file paths; inline profiles
+    are built once and cached by content.
     """
     if isinstance(spec, str):
         if spec not in hands:
             raise UnknownHandError(f"unknown hand {spec!r}; available: {', '.join(hands)}")
         return spec
-    profile = load_profile(spec)
     try:
-        Hand(profile)
+        return resolve_inline_hand(spec)
     except MultigraspError:
         raise
     except Exception as exc:  # a profile that validates but cannot be built is still bad input
         raise ProfileError(f"the profile could not be built: {exc}") from None
-    return profile
 
 
 def plan_job(
@@ -484,8 +442,6 @@ def plan_job(
 
     max_points = service.settings.max_points
     if file is not None:
-        if file[1] == ".ply":
-            check_ply_complete(file[0])
         points, colors = load_cloud_bytes(*file)
         _check_points(len(points), max_points)
     else:

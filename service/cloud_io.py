@@ -30,6 +30,48 @@ def load_npy_bytes(data: bytes) -> np.ndarray:
     return arr[:, :3].astype(np.float32)
 
 
+_PLY_SIZES = {
+    **dict.fromkeys(("char", "uchar", "int8", "uint8"), 1),
+    **dict.fromkeys(("short", "ushort", "int16", "uint16"), 2),
+    **dict.fromkeys(("int", "uint", "int32", "uint32", "float", "float32"), 4),
+    **dict.fromkeys(("double", "float64"), 8),
+}
+
+
+def check_ply_complete(data: bytes) -> None:
+    """InvalidCloudError unless a PLY file holds all the rows its header declares.
+
+    Open3D reads a truncated PLY "successfully", filling the missing rows with uninitialised
+    memory; so the header is checked here: for a binary file with fixed-size properties the
+    exact body size, for an ASCII file the number of data lines.
+    """
+    end = data.find(b"end_header")
+    if not data.startswith(b"ply") or end < 0:
+        raise InvalidCloudError("not a PLY file: no 'ply ... end_header' header")
+    nl = data.find(b"\n", end)
+    body = data[nl + 1 :] if nl >= 0 else b""
+    fmt, size, rows, count, fixed = "", 0, 0, 0, True
+    for line in data[:end].decode("ascii", "replace").splitlines():
+        words = line.split()
+        if not words:
+            continue
+        if words[0] == "format" and len(words) > 1:
+            fmt = words[1]
+        elif words[0] == "element" and len(words) == 3 and words[2].isdigit():
+            rows += int(words[2])
+            count = int(words[2])
+        elif words[0] == "property" and len(words) >= 3:
+            if words[1] == "list" or words[1] not in _PLY_SIZES:
+                fixed = False
+            else:
+                size += _PLY_SIZES[words[1]] * count
+    if fmt == "ascii":
+        if sum(1 for x in body.splitlines() if x.strip()) < rows:
+            raise InvalidCloudError(f"truncated PLY: fewer than the {rows} rows declared")
+    elif fixed and len(body) < size:
+        raise InvalidCloudError(f"truncated PLY: {len(body)} bytes of data, {size} declared")
+
+
 def load_cloud_bytes(data: bytes, suffix: str) -> tuple[np.ndarray, np.ndarray | None]:
     """Points (N,3) float32 metres and colours (N,3) float32 in [0,1] or None."""
     suffix = suffix.lower()
@@ -39,6 +81,8 @@ def load_cloud_bytes(data: bytes, suffix: str) -> tuple[np.ndarray, np.ndarray |
         return load_npy_bytes(data), None
     if len(data) == 0:
         raise InvalidCloudError(f"empty {suffix} file")
+    if suffix == ".ply":
+        check_ply_complete(data)
     # Open3D reads only from paths; a private temporary file keeps concurrent requests apart.
     fd, path = tempfile.mkstemp(suffix=suffix)
     try:

@@ -176,17 +176,37 @@ def hands_collide(
         return np.zeros(0, bool)
     centers, radii = posed_spheres(hand, q, wrist)
     hit = _sets_collide(cs, centers, radii)
-    n_steps = int(np.ceil(approach_distance / step)) if approach_distance > 0 else 0
     alive = np.flatnonzero(~hit)
-    if n_steps == 0 or len(alive) == 0:
-        return hit
+    if approach_distance > 0 and len(alive):
+        hit[alive] = _corridor(cs, centers[alive], radii, approach[alive], approach_distance, step)
+    return hit
+
+
+def corridor_collides(
+    cs: CollisionScene,
+    hand,
+    q: np.ndarray,
+    wrist: np.ndarray,
+    approach: np.ndarray,
+    approach_distance: float,
+    step: float = 0.01,
+) -> np.ndarray:
+    """(K,) bool: the approach corridor alone (every step back along the approach except the
+    final pose) collides. Arguments as `hands_collide`."""
+    if len(q) == 0 or approach_distance <= 0:
+        return np.zeros(len(q), bool)
+    centers, radii = posed_spheres(hand, q, wrist)
+    return _corridor(cs, centers, radii, approach, approach_distance, step)
+
+
+def _corridor(cs, centers, radii, approach, approach_distance: float, step: float) -> np.ndarray:
+    """(K,) bool for posed covers centers (K,S,3) swept back along approach (K,3)."""
+    n_steps = int(np.ceil(approach_distance / step))
     offsets = np.arange(1, n_steps + 1, dtype=np.float32) * np.float32(approach_distance / n_steps)
-    swept = centers[alive, None] - offsets[None, :, None, None] * approach[alive, None, None, :]
+    swept = centers[:, None] - offsets[None, :, None, None] * approach[:, None, None, :]
     swept_r = np.sqrt(radii**2 + (step / 2) ** 2).astype(np.float32)
     S = len(radii)
-    corridor = _sets_collide(cs, swept.reshape(-1, S, 3), swept_r).reshape(len(alive), n_steps)
-    hit[alive] = corridor.any(axis=1)
-    return hit
+    return _sets_collide(cs, swept.reshape(-1, S, 3), swept_r).reshape(len(centers), -1).any(1)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -8,6 +8,8 @@ what loads once (representation model, decision checkpoints, hands).
 
 from __future__ import annotations
 
+import functools
+import json
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -36,7 +38,7 @@ Mode = Literal["exploit", "explore"]
 class PlanOptions:
     """Everything a request may set (DESIGN §9); defaults are the shipped behaviour."""
 
-    hand: str | dict = "inspire"
+    hand: str | dict | Hand = "inspire"
     top_k: int = 10
     max_candidates: int = 500
     collision_check: bool = True
@@ -134,7 +136,7 @@ class Planner:
         opts.validate()
         timing: dict[str, float] = {}
         clock = _Clock(timing)
-        hand = get_hand(opts.hand)
+        hand = _hand(opts.hand)
         rng = _rng(opts)
         workspace = opts.workspace
         if isinstance(workspace, dict):
@@ -164,7 +166,7 @@ class Planner:
         """The top-K candidates of a preprocessed scene before collision (for benchmarks)."""
         opts = PlanOptions(**kwargs)
         opts.validate()
-        grasps, _ = self._candidates(scene, get_hand(opts.hand), opts, _rng(opts), None)
+        grasps, _ = self._candidates(scene, _hand(opts.hand), opts, _rng(opts), None)
         return grasps
 
     def _candidates(self, scene, hand: Hand, opts: PlanOptions, rng, clock):
@@ -210,34 +212,103 @@ class Planner:
         return _Part(rep, R.T, -R.T @ t)
 
     def _collision(self, scene, hand, grasps: GraspArray, opts: PlanOptions, clock) -> GraspArray:
-        max_r = float(np.sqrt(np.max(hand.sphere_cover(grasps.q_preshape[:1])[1]) ** 2 + 0.005**2))
-        cs = collision.build_collision_scene(scene, max_radius=max_r)
-        approach = grasps.rotation[:, :, 0]
-        hit = collision.hands_collide(
-            cs, hand, grasps.q_preshape, grasps.wrist, approach, opts.approach_distance
+        """Collision-free, non-suppressed, exactly verified grasps, best first (≤ top_k).
+
+        All candidates get the batched final-pose check; then, in score order, the survivors
+        get the corridor check in chunks and NMS against the grasps already accepted, and only
+        a grasp about to be accepted pays for the exact check. This is NMS over the free set,
+        without checking corridors or exact geometry of grasps that would be suppressed anyway.
+        """
+        radii = hand.sphere_cover(grasps.q_preshape[:1])[1]
+        cs = collision.build_collision_scene(
+            scene, max_radius=float(np.sqrt(radii.max() ** 2 + 0.005**2))
         )
+        hit = collision.hands_collide(
+            cs, hand, grasps.q_preshape, grasps.wrist, grasps.rotation[:, :, 0], 0.0
+        )
+        free = grasps.take(~hit).sorted()
         clock.lap("collision")
-        free = grasps.take(~hit).sorted().nms()
-        clock.lap("nms")
-        # Exact verification of what will be returned; a rejected grasp is replaced by the next.
-        out = []
-        start = 0
-        while len(out) < opts.top_k and start < len(free):
-            batch = free.take(np.arange(start, min(start + opts.top_k, len(free))))
-            ok = collision.verify_exact(
+        accepted: list[int] = []
+        for start in range(0, len(free), _CHUNK):
+            if len(accepted) >= opts.top_k:
+                break
+            chunk = np.arange(start, min(start + _CHUNK, len(free)))
+            corridor_hit = collision.corridor_collides(
                 cs,
                 hand,
-                batch.q_preshape,
-                batch.wrist,
-                batch.rotation[:, :, 0],
+                free.q_preshape[chunk],
+                free.wrist[chunk],
+                free.rotation[chunk, :, 0],
                 opts.approach_distance,
             )
-            out.append(batch.take(ok))
-            start += len(batch)
-        result = GraspArray.concatenate(out) if out else free.take(np.arange(0))
+            clock.lap("collision")
+            for j in chunk[~corridor_hit]:
+                if _suppressed(free, j, accepted):
+                    continue
+                clock.lap("nms")
+                one = np.array([j])
+                if collision.verify_exact(
+                    cs,
+                    hand,
+                    free.q_preshape[one],
+                    free.wrist[one],
+                    free.rotation[one, :, 0],
+                    opts.approach_distance,
+                )[0]:
+                    accepted.append(int(j))
+                clock.lap("verify")
+                if len(accepted) >= opts.top_k:
+                    break
+        result = free.take(np.asarray(accepted, np.int64))
         result.collision_free[:] = True
-        clock.lap("verify")
-        return result.take(np.arange(min(len(result), opts.top_k)))
+        clock.lap("nms")
+        return result
+
+
+#: Survivors of the final-pose check whose corridors are checked at once.
+_CHUNK = 32
+
+
+def _suppressed(
+    g: GraspArray,
+    j: int,
+    kept: list[int],
+    translation: float = 0.02,
+    rotation: float = np.deg2rad(30.0),
+) -> bool:
+    """Grasp j lies within `translation` (m) and `rotation` (rad) of a kept one (the rule of
+    GraspArray.nms)."""
+    if not kept:
+        return False
+    k = np.asarray(kept)
+    d = np.linalg.norm(g.translation[k] - g.translation[j], axis=1)
+    tr = np.einsum("kab,ab->k", g.rotation[k], g.rotation[j])
+    ang = np.arccos(np.clip((tr - 1) / 2, -1, 1))
+    return bool(np.any((d < translation) & (ang < rotation)))
+
+
+def _hand(spec) -> Hand:
+    """A Hand from a Hand, a shipped name or path (get_hand caches names), or an inline
+    profile mapping (cached by content: building a hand's pre-shape tables takes seconds)."""
+    if isinstance(spec, Hand):
+        return spec
+    if isinstance(spec, dict):
+        return resolve_inline_hand(spec)
+    return get_hand(spec)
+
+
+@functools.lru_cache(maxsize=16)
+def _inline_hand(key: str) -> Hand:
+    return get_hand(json.loads(key))
+
+
+def resolve_inline_hand(profile: dict) -> Hand:
+    """The Hand of an inline profile mapping, built once per distinct content."""
+    try:
+        key = json.dumps(profile, sort_keys=True)
+    except (TypeError, ValueError):
+        return get_hand(profile)  # not JSON-able: let validation report it
+    return _inline_hand(key)
 
 
 def _rng(opts: PlanOptions) -> np.random.Generator:

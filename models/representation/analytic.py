@@ -270,10 +270,31 @@ class AnalyticRepresentation:
         widths = np.empty((m, a, d), np.float32)
         best_view = np.empty((m,), np.int64)
         frames32 = frames.astype(np.float32)
+        kc = np.empty((m, v, 2 * a, d), np.int32)
+        order = np.empty((m, v, k), np.int64)
+        ys = np.empty((m, v, k), np.float32)
+        zs = np.empty((m, v, k), np.float32)
 
-        def run(lo: int, hi: int) -> None:
-            s, w = self._chunk(
-                rel[lo:hi], nrm[lo:hi], pad[lo:hi], frames32[lo:hi], safe_half[lo:hi]
+        def dense(lo: int, hi: int) -> None:
+            self._extremes(
+                rel[lo:hi],
+                pad[lo:hi],
+                frames32[lo:hi],
+                kc[lo:hi],
+                order[lo:hi],
+                ys[lo:hi],
+                zs[lo:hi],
+            )
+
+        def finish(lo: int, hi: int) -> None:
+            s, w = self._cells(
+                kc[lo:hi],
+                order[lo:hi],
+                ys[lo:hi],
+                zs[lo:hi],
+                nrm[lo:hi],
+                frames32[lo:hi],
+                safe_half[lo:hi],
             )
             # Best view by best score, mean score breaking ties; the inward normal keeps the
             # seed unless a tilted view is clearly better.
@@ -285,21 +306,28 @@ class AnalyticRepresentation:
             widths[lo:hi] = w[rows, best]
             best_view[lo:hi] = best
 
-        bounds = [(lo, min(lo + self.chunk_size, m)) for lo in range(0, m, self.chunk_size)]
-        workers = min(threads, len(bounds))
+        chunks = [(lo, min(lo + self.chunk_size, m)) for lo in range(0, m, self.chunk_size)]
+        workers = min(threads, len(chunks))
+        # The per-cell stage is cheap per element but many small steps: few large blocks.
+        step = -(-m // workers)
+        halves = [(lo, min(lo + step, m)) for lo in range(0, m, step)]
         previous_threads = torch.get_num_threads()
-        # Chunks run on a pool of single-threaded workers: every step (numpy's included) then
+        # Blocks run on a pool of single-threaded workers: every step (numpy's included) then
         # uses all cores, and a core taken by another process slows one worker rather than
         # stalling an OpenMP barrier.
         torch.set_num_threads(1 if workers > 1 else threads)
         try:
             with torch.inference_mode():
                 if workers > 1:
-                    with ThreadPoolExecutor(workers, initializer=torch.set_num_threads, initargs=(1,)) as pool:
-                        list(pool.map(lambda b: _inference(run, *b), bounds))
+                    with ThreadPoolExecutor(
+                        workers, initializer=torch.set_num_threads, initargs=(1,)
+                    ) as pool:
+                        list(pool.map(lambda b: _inference(dense, *b), chunks))
+                        list(pool.map(lambda b: _inference(finish, *b), halves))
                 else:
-                    for lo, hi in bounds:
-                        run(lo, hi)
+                    for lo, hi in chunks:
+                        dense(lo, hi)
+                    finish(0, m)
         finally:
             torch.set_num_threads(previous_threads)
 
@@ -356,27 +384,29 @@ class AnalyticRepresentation:
             max_width=self.max_width,
         )
 
-    def _chunk(
+    def _extremes(
         self,
         rel: np.ndarray,
-        nrm: np.ndarray,
         pad: np.ndarray,
         frames: np.ndarray,
-        safe_half: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Scores and widths of a block of seeds for every view.
+        kc_out: np.ndarray,
+        order_out: np.ndarray,
+        ys_out: np.ndarray,
+        zs_out: np.ndarray,
+    ) -> None:
+        """Contacts of a block of seeds for every view, angle and depth (the dense stage).
 
         Args:
             rel: (C,K,3) float32 neighbour positions relative to the seed (neighbour 0 = seed),
                 metres.
-            nrm: (C,K,3) float32 neighbour unit normals, cloud frame.
             pad: (C,K) bool, padding slots.
             frames: (C,V,3,3) float32 angle-0 view frames, rows x, y, z axes.
-            safe_half: (C,D) float32 half-width (metres) up to which the neighbour list covers
-                the slab at that depth; inf where the list is complete.
-
-        Returns:
-            scores (C,V,A,D) float32 and widths (C,V,A,D) float32 metres.
+            kc_out: (C,V,2A,D) int32, written: the contact key of each directed angle t
+                (t < A side +y of angle t, t >= A side -y of angle t-A) and depth,
+                ``(floor(y·1e4) + _QZERO) · 1024 + sorted position`` (y of angle t mod A).
+            order_out: (C,V,K) int64, written: neighbour slot of each sorted position.
+            ys_out, zs_out: (C,V,K) float32, written: sorted neighbours' y and z in the
+                angle-0 view frame, metres.
         """
         c, k = rel.shape[:2]
         v = frames.shape[1]
@@ -389,7 +419,8 @@ class AnalyticRepresentation:
         # numpy's introsort is ~4x faster than torch.sort here and deterministic; ties in x
         # need no particular order. Padding sorts last (x = _FAR, past every bucket), so its
         # (y, z) is never read.
-        order = torch.from_numpy(np.argsort(x.numpy(), axis=-1))  # (C,V,K)
+        order_out[...] = np.argsort(x.numpy(), axis=-1)
+        order = torch.from_numpy(order_out)  # (C,V,K)
         xs = torch.gather(x, 2, order)
         yz = torch.gather(loc[..., 1:], 2, order[..., None].expand(c, v, k, 2))
 
@@ -428,8 +459,36 @@ class AnalyticRepresentation:
         kmax = np.maximum.accumulate(np.where(empty, 0, kmax), axis=-1)
         kmin = np.minimum.accumulate(np.where(empty, 0, kmin), axis=-1)
 
-        # Directed angles t = 0..2A-1: t < A is side +y of angle t, t >= A side -y of angle t-A.
-        kc = np.concatenate([kmax, kmin], axis=2) + np.int32(_NEUTRAL)  # (C,V,2A,D)
+        kc_out[:, :, :a] = kmax
+        kc_out[:, :, a:] = kmin
+        kc_out += np.int32(_NEUTRAL)
+        ys_out[...] = yz[..., 0].numpy()
+        zs_out[...] = yz[..., 1].numpy()
+
+    def _cells(
+        self,
+        kc: np.ndarray,
+        order: np.ndarray,
+        ys: np.ndarray,
+        zs: np.ndarray,
+        nrm: np.ndarray,
+        frames: np.ndarray,
+        safe_half: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Scores and widths of a block of seeds for every view from its contacts.
+
+        Args:
+            kc, order, ys, zs: as written by :meth:`_extremes`.
+            nrm: (C,K,3) float32 neighbour unit normals, cloud frame.
+            frames: (C,V,3,3) float32 angle-0 view frames, rows x, y, z axes.
+            safe_half: (C,D) float32 half-width (metres) up to which the neighbour list covers
+                the slab at that depth; inf where the list is complete.
+
+        Returns:
+            scores (C,V,A,D) float32 and widths (C,V,A,D) float32 metres.
+        """
+        c, v = kc.shape[:2]
+        a, d = self.num_angles, self.depths.shape[0]
         q = kc // 1024 - _QZERO
         extreme = (q / _QSCALE).astype(np.float32)
         extreme[:, :, a:] *= -1.0
@@ -454,7 +513,8 @@ class AnalyticRepresentation:
         mu = self._contact_mu(
             pos,
             order,
-            yz,
+            ys,
+            zs,
             nrm,
             frames,
             np.concatenate([cv, cv]),
@@ -470,8 +530,9 @@ class AnalyticRepresentation:
     def _contact_mu(
         self,
         pos: np.ndarray,
-        order: torch.Tensor,
-        yz: torch.Tensor,
+        order: np.ndarray,
+        ys: np.ndarray,
+        zs: np.ndarray,
         nrm: np.ndarray,
         frames: np.ndarray,
         cv: np.ndarray,
@@ -482,9 +543,9 @@ class AnalyticRepresentation:
 
         Args:
             pos: (C,V,2A,D) int64 sorted position of each directed-angle contact.
-            order: (C,V,K) int64 tensor, neighbour slot of each sorted position.
-            yz: (C,V,K,2) float32 tensor, sorted neighbours' (y, z) in the angle-0 view
-                frame, metres.
+            order: (C,V,K) int64, neighbour slot of each sorted position.
+            ys, zs: (C,V,K) float32, sorted neighbours' y and z in the angle-0 view frame,
+                metres.
             nrm: (C,K,3) float32 neighbour unit normals, cloud frame.
             frames: (C,V,3,3) float32 view frames, rows x, y, z axes.
             cv, t, dep: (N,) int64 contacts to evaluate: seed·V + view, directed angle, depth.
@@ -495,8 +556,7 @@ class AnalyticRepresentation:
         c, v, t2, d = pos.shape
         k = order.shape[2]
         pos_flat = pos.reshape(-1)
-        ys = yz[..., 0].contiguous().numpy().reshape(-1)  # sorted (y, z), flat (C·V·K)
-        zs = yz[..., 1].contiguous().numpy().reshape(-1)
+        ys, zs = ys.reshape(-1), zs.reshape(-1)  # sorted (y, z), flat (C·V·K)
         # Neighbour normals in every view frame, (C,V,K,2) (y, z), and along the seed's
         # inward normal, (C,K): one small matmul each, then gathers.
         fr = torch.from_numpy(frames)  # (C,V,3,3) rows x, y, z
@@ -514,7 +574,7 @@ class AnalyticRepresentation:
 
         here = at(t)
         py, pz = ys[here], zs[here]
-        slot = order.numpy().reshape(-1)[here]
+        slot = order.reshape(-1)[here]
         ny, nz = n_y[base + slot], n_z[base + slot]
         along_seed = n_along[(cv // v) * k + slot]
         ct, st = self._dir_cos[t, 0], self._dir_sin[t, 0]
