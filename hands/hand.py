@@ -16,8 +16,10 @@ the wrist frame; float32 out, float64 inside.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -41,6 +43,20 @@ _DEPTH_CAP = 0.06  # depth (m) beyond which more clearance earns nothing: then p
 _N_TUCK = 7  # postures tried for the fingers outside a type's set (open .. fully curled)
 _WIDTH_STEP = 0.001  # object-width step (m) of the per-type pre-shape table
 _N_SPLIT = 29  # thumb / finger opening samples of the candidate pre-shapes (a grid)
+_N_SPLIT_FAN = 15  # thumb / finger opening samples of the fanned candidates (a coarser grid)
+_FANS = (-0.2, 0.1, 0.2, 0.3, 0.4, 0.5)  # fans of the fanned candidates (see _split_posture)
+#: object width (m) from which the refinement may turn the thumb rotation away from the
+#: type's declared value: narrower objects keep it (it defines the type), wide openings are
+#: where the declared rotation leaves the thumb leaning over the object
+_YAW_MIN_WIDTH = 0.05
+#: cached pre-shape tables (see ``Hand.table_cache_path``); bump the version when the search
+#: changes in a way its settings do not show
+CACHE_DIR = Path(__file__).resolve().parent / "cache"
+_TABLE_VERSION = "preshape-4"
+_TABLE_FIELDS = ("w0", "q", "mid", "R", "apk", "roll", "depth", "tuck")
+#: compass-search steps (thumb rotation rad, openings) of the per-entry refinement, in order
+_REFINE_STEPS = ((0.1, 0.06),) * 2 + ((0.05, 0.03),) * 2 + ((0.025, 0.015),) * 2
+_YAW_COST = 0.01  # score cost (m of depth) per rad of thumb rotation away from the declared
 _MAX_EXTRA = 0.02  # the pre-shape may open up to this much (m) wider than width + clearance
 _N_EXTRA = 3  # object widths each candidate is evaluated at (ap - clearance - 0 .. _MAX_EXTRA)
 _SAMPLE = 0.0025  # spacing (m) of the samples along capsule axes / across box mid-planes
@@ -51,7 +67,9 @@ class GraspConfiguration:
     """Postures and wrist placement of K grasps (see the module docstring for the frames).
 
     Attributes:
-        q_preshape: (K, J) rad, the type's pre-shape opened to width + clearance.
+        q_preshape: (K, J) rad, the type's pre-shape opened to width + clearance (or wider, see
+            ``grasp_configuration``): its fingers, each opened on its own, and from
+            ``_YAW_MIN_WIDTH`` on possibly its thumb rotation turned, as the table chose.
         q_grasp: (K, J) rad, the closing posture (aimed ``closing_overlap`` below the width,
             i.e. closed past contact, for a force-limited controller or the simulator).
         wrist_in_grasp: (K, 4, 4) the wrist frame expressed in the grasp frame.
@@ -129,8 +147,11 @@ def _covered_by_box(a, b, r, center, R_box, half) -> bool:
 class Hand:
     """A hand built from its profile; every array method is batched over K postures."""
 
-    def __init__(self, profile: HandProfile):
+    def __init__(self, profile: HandProfile, use_cache: bool = True):
+        """``use_cache``: load the pre-shape table from ``table_cache_path`` when it matches the
+        profile (else, or when False, build it: about 17 s for the Inspire)."""
         self.profile = profile
+        self._use_cache = use_cache
         self.name = profile.name
         self.chain = kin.chain_of(profile)
         ch = self.chain
@@ -413,19 +434,26 @@ class Hand:
 
         Rolling alone cannot fix every pre-shape: a point's y is roll-invariant, so a phalanx
         over the footprint stays there. The table therefore also picks the posture, per type
-        and object width (1 mm steps): candidates are the type's thumb and opposing fingers
-        opened independently (a ``_N_SPLIT``² grid, still postures of the type: the same
-        joints, the same limits, the thumb rotation fixed) and the type's one-parameter line,
-        each allowed to open up to ``_MAX_EXTRA`` wider than width + clearance (symmetrically:
-        the contacts stay centred on the grasp point). Entry k serves every width in
-        (w_{k-1}, w_k] with the candidate of the best capped depth there (evaluated at w_k,
-        so it is conservative for narrower objects), a wider opening costing 0.05 m per m.
+        and object width (1 mm steps), each candidate allowed to open up to ``_MAX_EXTRA``
+        wider than width + clearance (symmetrically: the contacts stay centred on the grasp
+        point). Stage 1, a grid of postures of the type at its declared thumb rotation: thumb
+        and opposing fingers opened independently (``_N_SPLIT``²), and a coarser grid with
+        the opposing fingers fanned (each finger has its own actuator; see
+        ``_stage1_params``), each evaluated at ``_N_EXTRA`` widths; the type's one-parameter
+        line. Stage 2, per entry short of the depth cap: a compass search from the entry's
+        best grid candidate over the thumb opening, each finger's opening and (for objects
+        from ``_YAW_MIN_WIDTH`` on) the thumb rotation, evaluated at exactly the entry's width
+        (``_REFINE_STEPS``). Entry k serves every width in (w_{k-1}, w_k] with the candidate
+        of the best capped depth there (evaluated at >= w_k, so it is conservative for
+        narrower objects), a wider opening costing 0.05 m per m and a turned thumb
+        ``_YAW_COST`` m per rad. The table takes ~17 s to build and ships in ``CACHE_DIR``
+        (``python -m multigrasp.hands.build``); ``Hand`` loads it when the profile's key
+        matches.
         """
-        ch, p = self.chain, self.profile
+        if self._load_table():
+            return
+        ch = self.chain
         C, J = len(self.grasp_types), len(self.joint_names)
-        ji = {n: i for i, n in enumerate(self.joint_names)}
-        link_joint = {j.child: ji[j.name] for j in p.joints}
-        fingers = {f.name: f for f in p.fingers}
         lo_w, hi_w = self.type_width_range[:, 0].astype(float), self.type_width_range[:, 1]
         w0 = np.maximum(lo_w, 0.0)
         nW = int(np.ceil((hi_w - w0).max() / _WIDTH_STEP)) + 1
@@ -436,42 +464,42 @@ class Hand:
         depth = np.full((C, nW), -np.inf)
         roll = np.zeros((C, nW))
         tuck = np.ones((C, nW))
-        g1 = np.linspace(0.0, 1.0, _N_SPLIT)
-        st, sf = (x.ravel() for x in np.meshgrid(g1, g1, indexing="ij"))
-        for c, g in enumerate(self.grasp_types):
-            # Candidate pre-shapes: the type's thumb and opposing fingers opened independently
-            # (a grid over both openings) plus the type's one-parameter line.
-            thumb = np.zeros(J, bool)
-            for ln in fingers[g.thumb].links:
-                if ln in link_joint:
-                    thumb[link_joint[ln]] = True
-            dt, df = np.where(thumb, self._delta[c], 0.0), np.where(thumb, 0.0, self._delta[c])
+        for c in range(C):
             wk = w0[c] + np.arange(nW) * _WIDTH_STEP
             # the line's pre-shapes at exactly each table width (no extra opening)
             sl = self._opening_for(np.full(nW, c), wk + self.clearance)
             q_line = self._posture(np.full(nW, c), sl)
-            q = kin.apply_couplings(ch, self._base[c] + st[:, None] * dt + sf[:, None] * df)
-            q = np.concatenate([q, q_line])
-            ap = self._aperture(q, np.full(len(q), c))
-            # each candidate holds objects up to ap - clearance wide; evaluate it at a few widths
-            # below that (the depth only grows as the object narrows)
-            wv = ap[:, None] - self.clearance - np.linspace(0.0, _MAX_EXTRA, _N_EXTRA)[None]
-            qq = np.repeat(q, _N_EXTRA, 0)
-            ww = wv.ravel()
-            ok = np.isfinite(ww) & (ww > w0[c] - _WIDTH_STEP - _MAX_EXTRA)
-            qq, ww, apv = qq[ok], ww[ok], np.repeat(ap, _N_EXTRA)[ok]
-            r_, d_, t_ = self._best_roll(c, qq, np.maximum(ww, 0.0) / 2)
-            # entry k (object widths in (w_{k-1}, w_k]): the candidate evaluated at a width >=
-            # w_k with the best capped depth, preferring the smallest extra opening
-            extra = apv - self.clearance - wk[:, None]
-            valid = (ww[None] >= wk[:, None] - 1e-9) & (extra >= -1e-9) & (extra <= _MAX_EXTRA)
-            score = np.where(valid, np.minimum(d_, _DEPTH_CAP)[None] - 0.05 * extra, -np.inf)
-            best = np.argmax(score, 1)
-            has = valid[np.arange(nW), best] & (wk <= hi_w[c] + _WIDTH_STEP)
+            # stage 1: a grid over (thumb opening, finger opening, fan), the declared rotation
+            X = self._stage1_params(c)
+            ev = self._evaluate(c, self._split_posture(c, X), hi_w[c])
+            evl = self._evaluate(c, q_line, hi_w[c])
+            src = np.r_[ev["src"], -1 - evl["src"]]  # >= 0: row of X; < 0: the line
+            ev = {k: np.concatenate([ev[k], evl[k]]) for k in ev}
+            best, has = self._select(ev, wk, hi_w[c])
+            # stage 2: a pattern search per entry around its best grid candidate (the thumb
+            # rotation turned too), evaluated at exactly the entry's width, where the depth
+            # falls short of the cap
+            P = np.where((src >= 0)[:, None], X[np.maximum(src, 0)], np.nan)  # params per row
+            for step in _REFINE_STEPS:
+                need = has & (ev["d"][best] < _DEPTH_CAP) & np.isfinite(P[best, 0])
+                if not need.any():
+                    break
+                for turn in (False, True):  # the thumb rotation turns for wide objects only
+                    ks = np.flatnonzero(need & ((wk >= _YAW_MIN_WIDTH) == turn))
+                    if not len(ks):
+                        continue
+                    X2 = self._neighbours(c, P[best[ks]], step, turn)  # (len(ks), m, 2 + F)
+                    m, n_x = X2.shape[1], X2.shape[2]
+                    X2 = X2.reshape(-1, n_x)
+                    q2 = self._split_posture(c, X2)
+                    ev2 = self._evaluate(c, q2, hi_w[c], np.repeat(wk[ks], m))
+                    ev = {k: np.concatenate([ev[k], ev2[k]]) for k in ev}
+                    P = np.concatenate([P, X2[ev2["src"]]])
+                best, has = self._select(ev, wk, hi_w[c])
             # fallback (no candidate): the one-parameter line at that width, flagged infeasible
-            qk = np.where(has[:, None], qq[best], q_line)
-            rk = np.where(has, r_[best], 0.0)
-            tk = np.where(has, t_[best], 1.0)
+            qk = np.where(has[:, None], ev["q"][best], q_line)
+            rk = np.where(has, ev["r"][best], 0.0)
+            tk = np.where(has, ev["t"][best], 1.0)
             q_tab[c] = self._tucked(qk, np.full(nW, c), tk)
             T = kin.forward_kinematics(ch, q_tab[c])
             mid, y, x0 = self._closing_frame(T, np.full(nW, c))
@@ -480,11 +508,161 @@ class Hand:
             R_tab[c] = np.stack([x, y, np.cross(x, y)], axis=2)
             mid_tab[c] = mid
             ap_tab[c] = self._aperture(q_tab[c], np.full(nW, c))
-            depth[c] = np.where(has, d_[best], -np.inf)
+            depth[c] = np.where(has, ev["d"][best], -np.inf)
             roll[c], tuck[c] = rk, tk
         self._tab_w0, self._tab_q, self._tab_mid, self._tab_R = w0, q_tab, mid_tab, R_tab
         self._tab_apk = ap_tab
         self._tab_roll, self._tab_depth, self._tab_tuck = roll, depth, tuck
+
+    def table_key(self) -> str:
+        """Hash of the profile's content and the table search's version and settings: the
+        pre-shape table cached on disk (``table_cache_path``) is valid for this key only."""
+        settings = (
+            _TABLE_VERSION, _TABLE_SIZE, TOP_GAP, _N_ROLL, _DEPTH_CAP, _N_TUCK, _WIDTH_STEP,
+            _N_SPLIT, _N_SPLIT_FAN, _FANS, _REFINE_STEPS, _YAW_COST, _YAW_MIN_WIDTH,
+            _MAX_EXTRA, _N_EXTRA, _SAMPLE, COVER_TOLERANCE,
+        )  # fmt: skip
+        text = self.profile.model_dump_json() + repr(settings)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def table_cache_path(self) -> Path:
+        """Where the shipped pre-shape table of this profile lives: hands/cache/<name>-<key>.npz
+        (written by ``python -m multigrasp.hands.build``)."""
+        return CACHE_DIR / f"{self.name}-{self.table_key()}.npz"
+
+    def save_table(self, path: Path | None = None) -> Path:
+        """Write the built pre-shape table (see ``_build_clearance``) to ``path`` (default:
+        ``table_cache_path``)."""
+        path = Path(path) if path is not None else self.table_cache_path()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp.npz")
+        np.savez_compressed(tmp, **{k: getattr(self, f"_tab_{k}") for k in _TABLE_FIELDS})
+        tmp.replace(path)
+        return path
+
+    def _load_table(self) -> bool:
+        """Load the cached pre-shape table when one matches the profile's key (else False: the
+        caller builds it). Nothing is fetched or written at run time."""
+        path = self.table_cache_path()
+        if not self._use_cache or not path.is_file():
+            return False
+        try:
+            with np.load(path) as z:
+                tab = {k: np.array(z[k], np.float64) for k in _TABLE_FIELDS}
+        except (OSError, KeyError, ValueError):
+            return False
+        C = len(self.grasp_types)
+        if tab["w0"].shape != (C,) or tab["q"].shape[::2] != (C, len(self.joint_names)):
+            return False
+        for k, v in tab.items():
+            setattr(self, f"_tab_{k}", v)
+        return True
+
+    # Pre-shape parameters X (n, 2 + F): the thumb-rotation offset from the declared value
+    # (rad), the thumb's opening and each opposing finger's opening (in the type's order, index
+    # first), openings in [0, 1] (1 = the type's open end). One actuator per finger, so every
+    # such pre-shape is a posture the real hand can take.
+    def _split_masks(self, c: int):
+        """Joint masks of type c: thumb (J,), each opposing finger (F, J), the rotation joint."""
+        p, J = self.profile, len(self.joint_names)
+        ji = {n: i for i, n in enumerate(self.joint_names)}
+        link_joint = {j.child: ji[j.name] for j in p.joints}
+        fingers = {f.name: f for f in p.fingers}
+        g = self.grasp_types[c]
+
+        def mask(name):
+            m = np.zeros(J, bool)
+            for ln in fingers[name].links:
+                if ln in link_joint:
+                    m[link_joint[ln]] = True
+            return m
+
+        rot = ji.get(p.thumb_rotation_joint) if p.thumb_rotation_joint else None
+        return mask(g.thumb), np.array([mask(f) for f in g.opposing]), rot
+
+    def _split_posture(self, c: int, X: np.ndarray) -> np.ndarray:
+        """Pre-shape parameters X (n, 2 + F) of type c -> (n, J) coupled postures."""
+        ch = self.chain
+        thumb, opp, rot = self._split_masks(c)
+        q = np.tile(self._base[c], (len(X), 1))
+        d = self._delta[c]
+        q += np.where(thumb, d, 0.0)[None] * X[:, 1:2]
+        for i in range(len(opp)):
+            q += np.where(opp[i] & ~thumb, d, 0.0)[None] * np.clip(X[:, 2 + i : 3 + i], 0, 1)
+        if rot is not None:
+            q[:, rot] = np.clip(self._base[c, rot] + X[:, 0], ch.lower[rot], ch.upper[rot])
+        return kin.apply_couplings(ch, q)
+
+    def _stage1_params(self, c: int) -> np.ndarray:
+        """The grid: thumb opening x finger opening, all fingers alike (``_N_SPLIT``²), and a
+        coarser grid fanned by ``_FANS`` (finger i of F opens to the finger opening minus
+        fan * i / (F - 1): the fingers farther from the index curled more, or less)."""
+        n_f = len(self.grasp_types[c].opposing)
+        g1 = np.linspace(0.0, 1.0, _N_SPLIT)
+        st, sf = (x.ravel() for x in np.meshgrid(g1, g1, indexing="ij"))
+        X = [np.c_[0 * st, st, np.repeat(sf[:, None], n_f, 1)]]
+        if n_f > 1:
+            g2 = np.linspace(0.0, 1.0, _N_SPLIT_FAN)
+            a, b, f = (x.ravel() for x in np.meshgrid(g2, g2, _FANS, indexing="ij"))
+            fi = np.clip(b[:, None] - f[:, None] * (np.arange(n_f) / (n_f - 1))[None], 0, 1)
+            X.append(np.c_[0 * a, a, fi])
+        return np.concatenate(X)
+
+    def _neighbours(self, c: int, X: np.ndarray, step: tuple[float, float], turn: bool):
+        """The compass pattern around each parameter row X (n, 2 + F): one coordinate moved by
+        -/+ its step (thumb rotation rad, openings) at a time, the thumb rotation only where
+        ``turn``; (n, m, 2 + F)."""
+        _, _, rot = self._split_masks(c)
+        k = X.shape[1]
+        D = np.zeros((2 * k, k))
+        for i in range(k):
+            D[2 * i, i], D[2 * i + 1, i] = -step[i > 0], step[i > 0]
+        if rot is None or not turn:
+            D = D[2:]
+        Y = X[:, None] + D[None]
+        Y[..., 1:] = np.clip(Y[..., 1:], 0.0, 1.0)
+        return Y
+
+    def _evaluate(
+        self, c: int, q: np.ndarray, hi: float, width: np.ndarray | None = None
+    ) -> dict[str, np.ndarray]:
+        """Each candidate posture q (n, J) of type c at ``_N_EXTRA`` object widths from its
+        aperture - clearance down to ``_MAX_EXTRA`` narrower (the depth only grows as the
+        object narrows), or at the given widths (n,) where it opens to them: rows q, width w,
+        aperture ap, roll r, depth d, tuck t, source row src, thumb-rotation offset dyaw."""
+        ap = self._aperture(q, np.full(len(q), c))
+        if width is None:
+            wv = ap[:, None] - self.clearance - np.linspace(0.0, _MAX_EXTRA, _N_EXTRA)[None]
+            ww = wv.ravel()
+            src = np.repeat(np.arange(len(q)), _N_EXTRA)
+        else:
+            extra = ap - self.clearance - width
+            src = np.flatnonzero((extra >= -1e-9) & (extra <= _MAX_EXTRA))
+            ww = width[src]
+        w_lo = max(float(self.type_width_range[c, 0]), 0.0)
+        ok = np.isfinite(ww) & (ww > w_lo - _WIDTH_STEP - _MAX_EXTRA)
+        ok &= ww < hi + _WIDTH_STEP + 1e-9
+        src, ww = src[ok], ww[ok]
+        qq = q[src]
+        r_, d_, t_ = self._best_roll(c, qq, np.maximum(ww, 0.0) / 2)
+        _, _, rot = self._split_masks(c)
+        dyaw = np.zeros(len(qq)) if rot is None else qq[:, rot] - self._base[c, rot]
+        return {"q": qq, "w": ww, "ap": ap[src], "r": r_, "d": d_, "t": t_, "src": src,
+                "dyaw": dyaw}  # fmt: skip
+
+    def _select(self, ev: dict[str, np.ndarray], wk: np.ndarray, hi: float):
+        """Per table width wk (objects in (w_{k-1}, w_k]): the evaluated row at a width >= w_k
+        with the best capped depth, a wider opening costing 0.05 m per m and a turned thumb
+        ``_YAW_COST`` m per rad (allowed from ``_YAW_MIN_WIDTH`` on). Returns (row (nW,),
+        whether there is one (nW,))."""
+        extra = ev["ap"][None] - self.clearance - wk[:, None]
+        valid = (ev["w"][None] >= wk[:, None] - 1e-9) & (extra >= -1e-9) & (extra <= _MAX_EXTRA)
+        valid &= (np.abs(ev["dyaw"]) < 1e-9)[None] | (wk >= _YAW_MIN_WIDTH)[:, None]
+        gain = np.minimum(ev["d"], _DEPTH_CAP) - _YAW_COST * np.abs(ev["dyaw"])
+        score = np.where(valid, gain[None] - 0.05 * extra, -np.inf)
+        best = np.argmax(score, 1)
+        has = valid[np.arange(len(wk)), best] & (wk <= hi + _WIDTH_STEP)
+        return best, has
 
     def _best_roll(self, c: int, q: np.ndarray, half: np.ndarray):
         """For postures q (n, J) of type c and object half-widths ``half`` (n,): the best roll

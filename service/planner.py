@@ -52,6 +52,7 @@ class PlanOptions:
     num_seeds: int = 1024
     approach_distance: float = 0.10
     max_approach_angle: float = float(np.pi / 3)
+    candidates_per_seed: int = 1
 
     def validate(self) -> None:
         checks = [
@@ -59,6 +60,7 @@ class PlanOptions:
             (1 <= self.max_candidates <= 5000, "max_candidates must be between 1 and 5000"),
             (0 <= self.augment <= 10, "augment must be between 0 and 10"),
             (16 <= self.num_seeds <= 4096, "num_seeds must be between 16 and 4096"),
+            (1 <= self.candidates_per_seed <= 960, "candidates_per_seed must be 1..960"),
             (0.0 <= self.approach_distance <= 0.3, "approach_distance must be 0..0.3 m"),
             (
                 0.0 < self.max_approach_angle <= np.pi,
@@ -181,7 +183,10 @@ class Planner:
             _cell_scores(p.rep, hand, allowed, decision, opts.mode, rng, ok, table)
             for p, ok in zip(parts, cone, strict=True)
         ]
-        cells = [_top_cells(s, opts.max_candidates, i) for i, s in enumerate(scores)]
+        cells = [
+            _top_cells(s, opts.max_candidates, i, opts.candidates_per_seed)
+            for i, s in enumerate(scores)
+        ]
         _lap(clock, "decision")
         grasps = _candidates(parts, cells, scores, hand, opts.approach_distance)
         grasps = grasps.take(np.argsort(-grasps.score, kind="stable")[: opts.max_candidates])
@@ -446,14 +451,25 @@ def _cell_scores(
     return np.where(valid, score, 0.0).astype(np.float32)
 
 
-def _top_cells(scores: np.ndarray, k: int, part_index: int) -> np.ndarray:
-    """(K',5) int rows [part, m, a, d, c] of the k best positive cells."""
-    flat = scores.reshape(-1)
-    pos = np.flatnonzero(flat > 0)
-    if len(pos) > k:
-        pos = pos[np.argpartition(-flat[pos], k - 1)[:k]]
-    m, a, d, c = np.unravel_index(pos, scores.shape)
-    return np.stack([np.full_like(m, part_index), m, a, d, c], axis=1)
+def _top_cells(scores: np.ndarray, k: int, part_index: int, per_seed: int) -> np.ndarray:
+    """(K',5) int rows [part, m, a, d, c] of the k best positive cells, at most `per_seed`
+    from any one seed.
+
+    Without the cap the best few seeds fill the budget with near-identical grasps (a seed
+    scores ~1 at many angles, depths and types), and one badly placed seed fails them all.
+    """
+    M = scores.shape[0]
+    flat = scores.reshape(M, -1)
+    p = min(per_seed, flat.shape[1])
+    best = np.argpartition(-flat, p - 1, axis=1)[:, :p]  # (M,p) cell indices per seed
+    m = np.repeat(np.arange(M), p)
+    cell = best.reshape(-1)
+    val = flat[m, cell]
+    keep = np.flatnonzero(val > 0)
+    if len(keep) > k:
+        keep = keep[np.argpartition(-val[keep], k - 1)[:k]]
+    a, d, c = np.unravel_index(cell[keep], scores.shape[1:])
+    return np.stack([np.full_like(a, part_index), m[keep], a, d, c], axis=1)
 
 
 def _candidates(

@@ -84,9 +84,10 @@ class SceneCloud:
 def validate_cloud(points) -> np.ndarray:
     """Check a cloud's shape and values.
 
-    points: array-like (N,3) metres. Returns (N,3) float32. Raises InvalidCloudError for a wrong
-    shape, an empty or too small cloud, or any NaN/Inf value (a camera marks no-return pixels
-    with NaN; the client must drop them, silently guessing would hide a broken driver).
+    points: array-like (N,3) metres. Returns (N',3) float32 without the all-zero rows that
+    depth cameras emit for no-return pixels. Raises InvalidCloudError for a wrong shape, an
+    empty or too small cloud, or any NaN/Inf value (NaN is not a camera convention we can
+    interpret safely: a driver emitting it is broken or misconfigured, so we say so).
     """
     try:
         arr = np.asarray(points, dtype=np.float32)
@@ -106,6 +107,16 @@ def validate_cloud(points) -> np.ndarray:
         )
     if np.abs(arr).max() > 100.0:
         raise InvalidCloudError("cloud coordinates exceed 100 m: points must be in metres")
+    # Depth cameras (RealSense, Azure Kinect) encode "no return" as depth 0, i.e. the point
+    # (0, 0, 0) in the camera frame: never a real surface, so such rows are dropped.
+    no_return = ~arr.any(axis=1)
+    if no_return.any():
+        arr = arr[~no_return]
+        if arr.shape[0] < MIN_POINTS:
+            raise InvalidCloudError(
+                f"cloud has only {arr.shape[0]} valid points after dropping "
+                f"{int(no_return.sum())} zero (no-return) points"
+            )
     return arr
 
 

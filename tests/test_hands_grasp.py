@@ -277,18 +277,45 @@ def test_flat_top_clearance_leaves_enough_types():
             assert ok.any(), (width, depth)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="wide objects (w 0.06-0.08) admit no tip/pad pre-shape at 2-3 cm depth on a flat top: "
-    "the opened fingers lean over the object; needs a thumb-yaw / per-finger search",
-)
 def test_flat_top_tip_or_pad_up_to_8cm():
     h = get_hand("inspire")
     tip_pad = [g.index for g in h.grasp_types if g.wrap <= 1]
     for width in (0.06, 0.07, 0.08):
-        for depth in (0.01, 0.02, 0.03):
+        for depth in (0.01, 0.02, 0.03) if width < 0.08 else (0.01, 0.02):
             ok = h.grasp_configuration(np.array(tip_pad), width, depth).feasible
             assert ok.any(), (width, depth)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="geometry, not search: at 8 cm the hand is near its widest opening and every "
+    "tip/pad pre-shape found (grid + per-finger/thumb-rotation search, and a random + local "
+    "search over all 6 actuators) leans into the slab above ~2.4 cm depth",
+)
+def test_flat_top_tip_or_pad_8cm_at_3cm():
+    h = get_hand("inspire")
+    tip_pad = [g.index for g in h.grasp_types if g.wrap <= 1]
+    assert h.grasp_configuration(np.array(tip_pad), 0.08, 0.03).feasible.any()
+
+
+def test_preshape_table_cache():
+    """The shipped table matches the profile (else ``python -m multigrasp.hands.build``), and
+    a loaded table equals a freshly built one."""
+    from multigrasp.hands.hand import Hand
+    from multigrasp.hands.profile import load_profile
+
+    for name in ("inspire", "parallel_jaw"):
+        h = get_hand(name)
+        assert h.table_cache_path().is_file(), "run python -m multigrasp.hands.build"
+    built = Hand(load_profile("parallel_jaw"), use_cache=False)
+    loaded = Hand(load_profile("parallel_jaw"))
+    for k in ("q", "mid", "R", "depth", "roll", "tuck"):
+        np.testing.assert_allclose(getattr(loaded, f"_tab_{k}"), getattr(built, f"_tab_{k}"))
+    d = load_profile("parallel_jaw").model_dump()
+    d["clearance"] = 0.011
+    other = Hand(load_profile(d))  # no table for this content: built, not loaded
+    assert other.table_key() != loaded.table_key()
+    assert not other.table_cache_path().is_file()
 
 
 def test_grasp_configuration_is_fast():
