@@ -20,6 +20,7 @@ import trimesh
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import table, write_section  # noqa: E402
+
 from multigrasp.service import collision  # noqa: E402
 from multigrasp.service.planner import Planner  # noqa: E402
 from multigrasp.service.preprocess import preprocess  # noqa: E402
@@ -79,11 +80,10 @@ def main() -> None:
         scene = preprocess(cloud.points, rng=np.random.default_rng(s))
         grasps = planner.candidates(scene, max_candidates=args.candidates, seed=s)
         hand = res.hand
-        max_r = float(np.sqrt(hand.sphere_cover(grasps.q_preshape[:1])[1].max() ** 2 + 0.005**2))
         ours = []
         for _ in range(args.repeats):
             t0 = time.perf_counter()
-            cs = collision.build_collision_scene(scene, max_radius=max_r)
+            cs = collision.build_collision_scene(scene)
             hit_ours = collision.hands_collide(
                 cs, hand, grasps.q_preshape, grasps.wrist, grasps.rotation[:, :, 0], 0.10
             )

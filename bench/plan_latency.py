@@ -16,6 +16,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import peak_rss_mb, table, write_section  # noqa: E402
+
 from multigrasp.service.planner import Planner  # noqa: E402
 from multigrasp.sim.scenes import make_scene  # noqa: E402
 
@@ -37,29 +38,35 @@ def main() -> None:
     for n_points in (20_000, 100_000, 300_000):
         for n_cand in (100, 500, 2000):
             samples: dict[str, list[float]] = {k: [] for k in STAGES + ["total"]}
-            n_grasps = []
+            n_grasps, n_checked = [], []
             for i, sc in enumerate(clouds):
                 rng = np.random.default_rng(i)
                 pts = sc.points
                 if n_points < len(pts):
                     pts = pts[rng.choice(len(pts), n_points, replace=False)]
+                # One cell per grasp point by default; more per point when the budget exceeds
+                # the points, so a 2000-candidate row really checks 2000 candidates.
+                per_seed = max(1, -(-2 * n_cand // 1024))
                 for r in range(args.repeats):
                     t0 = time.perf_counter()
-                    res = planner.plan(pts, max_candidates=n_cand, seed=r)
+                    res = planner.plan(
+                        pts, max_candidates=n_cand, candidates_per_seed=per_seed, seed=r
+                    )
                     wall = (time.perf_counter() - t0) * 1000
                     for k in STAGES:
                         samples[k].append(res.timing_ms.get(k, 0.0))
                     samples["total"].append(wall)
                     n_grasps.append(len(res.grasps))
+                    n_checked.append(res.num_candidates)
             med = {k: float(np.median(v)) for k, v in samples.items()}
             p90 = float(np.percentile(samples["total"], 90))
             rows.append(
-                [f"{n_points // 1000}k", n_cand]
+                [f"{n_points // 1000}k", f"{n_cand} ({np.mean(n_checked):.0f})"]
                 + [med[k] for k in STAGES]
                 + [med["total"], p90, float(np.mean(n_grasps))]
             )
             print(rows[-1], flush=True)
-    header = ["points", "candidates"] + [f"{k} ms" for k in STAGES]
+    header = ["points", "candidates (checked)"] + [f"{k} ms" for k in STAGES]
     header += ["total median ms", "total p90 ms", "grasps returned"]
     body = table(header, rows)
     body += (

@@ -31,12 +31,6 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.utils import get_openapi
 from fastapi.responses import JSONResponse, Response
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
-from multigrasp.hands import Hand, get_hand, shipped_profiles
-from multigrasp.service import schemas
-from multigrasp.service.planner import resolve_inline_hand
-from multigrasp.service.pool import PoolFullError, WorkerPool
-from multigrasp.service.settings import Settings
-from multigrasp.service.trials import Trial, TrialConflictError, TrialStore
 from prometheus_client import (
     CONTENT_TYPE_LATEST,
     CollectorRegistry,
@@ -57,6 +51,12 @@ from multigrasp.errors import (
     ProfileError,
     UnknownHandError,
 )
+from multigrasp.hands import Hand, get_hand, shipped_profiles
+from multigrasp.service import schemas
+from multigrasp.service.planner import resolve_inline_hand
+from multigrasp.service.pool import PoolFullError, WorkerPool
+from multigrasp.service.settings import Settings
+from multigrasp.service.trials import Trial, TrialConflictError, TrialStore
 
 log = logging.getLogger("multigrasp.service")
 

@@ -93,6 +93,7 @@ def _cmd_serve(args) -> int:
     import os
 
     import uvicorn
+
     from multigrasp.service.settings import Settings
 
     # The app factory reads its settings from the environment in every worker process.
@@ -115,6 +116,7 @@ def _cmd_serve(args) -> int:
 def openapi_yaml() -> str:
     """The app's OpenAPI document as YAML (what `multigrasp openapi` writes)."""
     import yaml
+
     from multigrasp.service.app import create_app
 
     doc = create_app().openapi()

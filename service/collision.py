@@ -7,8 +7,9 @@ Two stages (DESIGN §8):
    ``Hand.sphere_cover``). The corridor from pre-grasp to grasp is the same cover translated
    back along the approach in steps, with radii grown so consecutive spheres overlap into the
    swept capsule. Spheres are tested against the support plane analytically and against the
-   scene's voxel points with one KD-tree query, after a dilated coarse occupancy grid has
-   discarded the spheres that lie in empty space (most of the corridor).
+   scene's voxel points by KD-tree queries, two levels deep: bounding spheres of runs of
+   GROUP_SIZE spheres first, then only the members of runs that touch something. The final
+   pose is tested for all candidates; the corridor only for the survivors.
 2. **Exact check** (python-fcl) for the grasps about to be returned: the hand's capsules and
    boxes, swept in steps no longer than ``EXACT_STEP``, against every *raw* observed point near
    the hand (not the voxel centroids), plus the plane analytically. A grasp that fails here is
@@ -23,9 +24,9 @@ from dataclasses import dataclass
 
 import fcl
 import numpy as np
-from multigrasp.service.preprocess import SceneCloud
-from scipy.ndimage import maximum_filter1d
 from scipy.spatial import cKDTree
+
+from multigrasp.service.preprocess import SceneCloud
 
 #: Exact-check sweep step (m). Between two steps a swept capsule of radius r leaves a gap of
 #: r - sqrt(r^2 - (s/2)^2): 0.4 mm for the Inspire's 8 mm fingers.
@@ -41,61 +42,26 @@ class CollisionScene:
     """What the checks query, built once per request."""
 
     points: np.ndarray  # (N,3) float32 voxel points that are obstacles (support plane excluded)
-    voxel_index: np.ndarray  # (N,) int64 index of each obstacle point in scene.points
     tree: cKDTree | None  # over `points`, None when there are none
-    occupancy: np.ndarray  # (X,Y,Z) bool coarse grid, dilated by the largest query radius
-    origin: np.ndarray  # (3,) float32 corner of the grid
-    cell: float  # grid cell (m)
     plane: np.ndarray | None  # (4,) support plane, normal toward the camera
     plane_clearance: float  # the hand must stay this far above the plane (m)
     scene: SceneCloud
 
 
-def build_collision_scene(
-    scene: SceneCloud,
-    max_radius: float,
-    cell: float = 0.01,
-    plane_clearance: float = 0.004,
-) -> CollisionScene:
-    """Index the scene for sphere queries of radius ≤ max_radius (m).
+def build_collision_scene(scene: SceneCloud, plane_clearance: float = 0.004) -> CollisionScene:
+    """Index the scene for sphere queries.
 
     Plane inliers are left to the analytic plane test; everything else observed is an obstacle.
     """
-    keep = (
-        np.flatnonzero(~scene.on_plane) if scene.plane is not None else np.arange(len(scene.points))
-    )
-    pts = scene.points[keep]
-    if len(pts) == 0:
-        return CollisionScene(
-            pts,
-            keep,
-            None,
-            np.zeros((1, 1, 1), bool),
-            np.zeros(3, np.float32),
-            cell,
-            scene.plane,
-            plane_clearance,
-            scene,
-        )
-    origin = pts.min(axis=0) - np.float32(cell)
-    ijk = np.floor((pts - origin) / cell).astype(np.int64)
-    occ = np.zeros(tuple(ijk.max(axis=0) + 2), bool)
-    occ[ijk[:, 0], ijk[:, 1], ijk[:, 2]] = True
-    # A sphere can reach a point only if their cells are within ceil(r / cell) of each other
-    # along every axis, so a cubic dilation of that size keeps the prefilter conservative.
-    k = 2 * int(np.ceil(max_radius / cell)) + 1
-    for axis in range(3):
-        occ = maximum_filter1d(occ, size=k, axis=axis, mode="constant")
-    return CollisionScene(
-        pts, keep, cKDTree(pts), occ, origin, cell, scene.plane, plane_clearance, scene
-    )
+    pts = scene.points[~scene.on_plane] if scene.plane is not None else scene.points
+    tree = cKDTree(pts) if len(pts) else None
+    return CollisionScene(pts, tree, scene.plane, plane_clearance, scene)
 
 
 def spheres_collide(cs: CollisionScene, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """(Q,) bool: sphere q dips under the plane's keep-out height or contains an obstacle point.
 
-    centers: (Q,3) m, radii: (Q,) m (≤ the max_radius the scene was built for, except for the
-    group bounding spheres, whose prefilter is skipped).
+    centers: (Q,3) m, radii: (Q,) m.
     """
     hit = np.zeros(len(centers), bool)
     if len(centers) == 0:
@@ -199,6 +165,15 @@ def corridor_collides(
     return _corridor(cs, centers, radii, approach, approach_distance, step)
 
 
+def corridor_hits(
+    cs: CollisionScene, posed, approach: np.ndarray, approach_distance: float, step: float = 0.01
+) -> np.ndarray:
+    """corridor_collides for already posed hands (a PosedHands)."""
+    if len(approach) == 0 or approach_distance <= 0:
+        return np.zeros(len(approach), bool)
+    return _corridor(cs, posed.centers, posed.radii, approach, approach_distance, step)
+
+
 def _corridor(cs, centers, radii, approach, approach_distance: float, step: float) -> np.ndarray:
     """(K,) bool for posed covers centers (K,S,3) swept back along approach (K,3)."""
     n_steps = int(np.ceil(approach_distance / step))
@@ -285,19 +260,33 @@ def _plane_clear(prim: dict[str, np.ndarray], k: int, plane, clearance: float, s
     return not np.any(box_h < clearance)
 
 
-def _inside_any_sphere(points: np.ndarray, centers: np.ndarray, radii: np.ndarray):
-    """The points (P,3) that lie inside at least one sphere (centers (S,3), radii (S,)).
+def _inside_mask(points: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """(P,) bool: point p lies inside at least one sphere (centers (S,3), radii (S,)).
 
-    Exact: the cover uses a handful of distinct radii, so one nearest-centre query per radius
+    Exact: the covers use a handful of distinct radii, so one nearest-centre query per radius
     class decides it.
     """
     inside = np.zeros(len(points), bool)
     if len(points) == 0:
-        return points
+        return inside
     for r in np.unique(radii):
         d, _ = cKDTree(centers[radii == r]).query(points, k=1, distance_upper_bound=float(r))
         inside |= d < r
-    return points[inside]
+    return inside
+
+
+@dataclass
+class PosedHands:
+    """K posed hands at once (one forward-kinematics pass): primitives and sphere covers."""
+
+    prim: dict[str, np.ndarray]  # see posed_primitives
+    centers: np.ndarray  # (K,S,3)
+    radii: np.ndarray  # (S,)
+
+    @classmethod
+    def of(cls, hand, q: np.ndarray, wrist: np.ndarray) -> PosedHands:
+        centers, radii = posed_spheres(hand, q, wrist)
+        return cls(posed_primitives(hand, q, wrist), centers, radii)
 
 
 def verify_exact(
@@ -313,60 +302,70 @@ def verify_exact(
     The posed capsules/boxes at the grasp and at every EXACT_STEP back along the corridor are
     intersected (fcl) with every raw observed point whose voxel lies within reach of the hand.
     """
-    K = len(q)
-    free = np.ones(K, bool)
-    if K == 0:
-        return free
-    prim = posed_primitives(hand, q, wrist)
-    centers, radii = posed_spheres(hand, q, wrist)
+    posed = PosedHands.of(hand, q, wrist) if len(q) else None
+    return np.array(
+        [verify_one(cs, posed, k, approach[k], approach_distance) for k in range(len(q))], bool
+    )
+
+
+def verify_one(
+    cs: CollisionScene, posed: PosedHands, k: int, approach: np.ndarray, approach_distance: float
+) -> bool:
+    """The exact check of hand k of `posed` (approach (3,)); see verify_exact."""
+    prim, centers, radii = posed.prim, posed.centers, posed.radii
     n_steps = int(np.ceil(approach_distance / EXACT_STEP)) if approach_distance > 0 else 0
     offsets = np.linspace(0.0, approach_distance, n_steps + 1)
     scene = cs.scene
     # A raw point lies within one voxel diagonal of its voxel's centroid.
     reach = float(np.sqrt(3) * scene.voxel_size)
-    for k in range(K):
-        shifts = -offsets[:, None] * approach[k][None]
-        if cs.plane is not None and not all(
-            _plane_clear(prim, k, cs.plane, cs.plane_clearance, s) for s in shifts
-        ):
-            free[k] = False
-            continue
-        # Gather with the coarser corridor step and radii grown to cover the gaps.
-        gather = shifts[:: max(1, int(round(0.01 / EXACT_STEP)))]
-        if len(gather) and not np.allclose(gather[-1], shifts[-1]):
-            gather = np.concatenate([gather, shifts[-1:]])
-        sweep_c = (centers[k][None] + gather[:, None]).reshape(-1, 3)
-        sweep_r = np.tile(np.sqrt(radii**2 + 0.005**2), len(gather)) + reach
-        near = scene.tree.query_ball_point(sweep_c, sweep_r, workers=2, return_sorted=False)
-        voxels = np.unique(np.concatenate([np.asarray(v, np.int64) for v in near]))
-        if len(voxels) == 0:
-            continue
-        pts = scene.raw_points_in_voxels(voxels)
-        if cs.plane is not None:
-            # Points below the clearance height cannot touch a hand that passed the plane test;
-            # they are the table's own noise.
-            h = pts @ cs.plane[:3].astype(np.float32) + np.float32(cs.plane[3])
-            pts = pts[h > cs.plane_clearance]
-        pts = _inside_any_sphere(
-            pts, (centers[k][None] + shifts[:, None]).reshape(-1, 3), np.tile(radii, len(shifts))
+    shifts = -offsets[:, None] * approach[None]
+    if cs.plane is not None and not all(
+        _plane_clear(prim, k, cs.plane, cs.plane_clearance, s) for s in shifts
+    ):
+        return False
+    # Voxels that may hold a raw point inside the swept cover: inside the sweep's bounding
+    # box, then within a voxel diagonal of some swept sphere (the coarse steps' radii grow
+    # to cover the gaps between them).
+    gather = shifts[:: max(1, int(round(0.01 / EXACT_STEP)))]
+    if len(gather) and not np.allclose(gather[-1], shifts[-1]):
+        gather = np.concatenate([gather, shifts[-1:]])
+    sweep_c = (centers[k][None] + gather[:, None]).reshape(-1, 3)
+    sweep_r = (np.tile(np.sqrt(radii**2 + 0.005**2), len(gather)) + reach).astype(np.float32)
+    lo = sweep_c.min(axis=0) - sweep_r.max()
+    hi = sweep_c.max(axis=0) + sweep_r.max()
+    box = np.flatnonzero(np.all((scene.points >= lo) & (scene.points <= hi), axis=1))
+    voxels = box[_inside_mask(scene.points[box], sweep_c, sweep_r)]
+    if len(voxels) == 0:
+        return True
+    pts = scene.raw_points_in_voxels(voxels)
+    if cs.plane is not None:
+        # Points below the clearance height cannot touch a hand that passed the plane test;
+        # they are the table's own noise.
+        h = pts @ cs.plane[:3].astype(np.float32) + np.float32(cs.plane[3])
+        pts = pts[h > cs.plane_clearance]
+    pts = pts[
+        _inside_mask(
+            pts,
+            (centers[k][None] + shifts[:, None]).reshape(-1, 3),
+            np.tile(radii, len(shifts)),
         )
-        if len(pts) == 0:
-            continue  # no point inside the cover at any step, so none inside the hand
-        # The sweep is a pure translation, so move the points instead of the hand: one BVH,
-        # one fcl object per step sharing it.
-        bvh = _points_bvh(pts)
-        manager = fcl.DynamicAABBTreeCollisionManager()
-        manager.registerObjects(
-            _capsule_objects(prim["cap_a"][k], prim["cap_b"][k], prim["cap_r"])
-            + _box_objects(prim["box_c"][k], prim["box_R"][k], prim["box_h"])
+    ]
+    if len(pts) == 0:
+        return True  # no point inside the cover at any step, so none inside the hand
+    # The sweep is a pure translation, so move the points instead of the hand: one BVH,
+    # one fcl object per step sharing it.
+    bvh = _points_bvh(pts)
+    manager = fcl.DynamicAABBTreeCollisionManager()
+    manager.registerObjects(
+        _capsule_objects(prim["cap_a"][k], prim["cap_b"][k], prim["cap_r"])
+        + _box_objects(prim["box_c"][k], prim["box_R"][k], prim["box_h"])
+    )
+    manager.setup()
+    for s in shifts:
+        data = fcl.CollisionData(request=fcl.CollisionRequest())
+        manager.collide(
+            fcl.CollisionObject(bvh, fcl.Transform(-s)), data, fcl.defaultCollisionCallback
         )
-        manager.setup()
-        for s in shifts:
-            data = fcl.CollisionData(request=fcl.CollisionRequest())
-            manager.collide(
-                fcl.CollisionObject(bvh, fcl.Transform(-s)), data, fcl.defaultCollisionCallback
-            )
-            if data.result.is_collision:
-                free[k] = False
-                break
-    return free
+        if data.result.is_collision:
+            return False
+    return True

@@ -17,6 +17,9 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
+from scipy.spatial.transform import Rotation
+
+from multigrasp.errors import InvalidParameterError
 from multigrasp.hands.hand import Hand, get_hand
 from multigrasp.models.decision import DecisionPolicy, load_checkpoint
 from multigrasp.models.representation.analytic import AnalyticRepresentation
@@ -24,9 +27,6 @@ from multigrasp.models.representation.base import Representation
 from multigrasp.service import collision
 from multigrasp.service.grasps import GraspArray, frame_pose
 from multigrasp.service.preprocess import SceneCloud, Workspace, preprocess, select_seeds
-from scipy.spatial.transform import Rotation
-
-from multigrasp.errors import InvalidParameterError
 
 #: Shipped checkpoints live in models/weights/<hand>/.
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "models" / "weights"
@@ -80,6 +80,7 @@ class PlanResult:
     timing_ms: dict[str, float]
     models: dict[str, str | None]
     request_id: str = field(default_factory=lambda: uuid.uuid4().hex)
+    num_candidates: int = 0  # candidates that went to collision checking
 
 
 @dataclass
@@ -146,6 +147,7 @@ class Planner:
         scene = preprocess(points, camera_pose=opts.camera_pose, workspace=workspace, rng=rng)
         clock.lap("preprocess")
         grasps, decision = self._candidates(scene, hand, opts, rng, clock)
+        num_candidates = len(grasps)
         if opts.collision_check and len(grasps):
             grasps = self._collision(scene, hand, grasps, opts, clock)
         else:
@@ -162,7 +164,7 @@ class Planner:
                 else ("decision-model" if decision is not None else "antipodal-prior")
             ),
         }
-        return PlanResult(grasps, hand, timing, models)
+        return PlanResult(grasps, hand, timing, models, num_candidates=num_candidates)
 
     def candidates(self, scene: SceneCloud, **kwargs) -> GraspArray:
         """The top-K candidates of a preprocessed scene before collision (for benchmarks)."""
@@ -224,10 +226,7 @@ class Planner:
         a grasp about to be accepted pays for the exact check. This is NMS over the free set,
         without checking corridors or exact geometry of grasps that would be suppressed anyway.
         """
-        radii = hand.sphere_cover(grasps.q_preshape[:1])[1]
-        cs = collision.build_collision_scene(
-            scene, max_radius=float(np.sqrt(radii.max() ** 2 + 0.005**2))
-        )
+        cs = collision.build_collision_scene(scene)
         hit = collision.hands_collide(
             cs, hand, grasps.q_preshape, grasps.wrist, grasps.rotation[:, :, 0], 0.0
         )
@@ -238,29 +237,17 @@ class Planner:
             if len(accepted) >= opts.top_k:
                 break
             chunk = np.arange(start, min(start + _CHUNK, len(free)))
-            corridor_hit = collision.corridor_collides(
-                cs,
-                hand,
-                free.q_preshape[chunk],
-                free.wrist[chunk],
-                free.rotation[chunk, :, 0],
-                opts.approach_distance,
-            )
+            posed = collision.PosedHands.of(hand, free.q_preshape[chunk], free.wrist[chunk])
+            approach = free.rotation[chunk, :, 0]
+            corridor_hit = collision.corridor_hits(cs, posed, approach, opts.approach_distance)
             clock.lap("collision")
-            for j in chunk[~corridor_hit]:
+            for i in np.flatnonzero(~corridor_hit):
+                j = int(chunk[i])
                 if _suppressed(free, j, accepted):
                     continue
                 clock.lap("nms")
-                one = np.array([j])
-                if collision.verify_exact(
-                    cs,
-                    hand,
-                    free.q_preshape[one],
-                    free.wrist[one],
-                    free.rotation[one, :, 0],
-                    opts.approach_distance,
-                )[0]:
-                    accepted.append(int(j))
+                if collision.verify_one(cs, posed, int(i), approach[i], opts.approach_distance):
+                    accepted.append(j)
                 clock.lap("verify")
                 if len(accepted) >= opts.top_k:
                     break
@@ -459,6 +446,8 @@ def _top_cells(scores: np.ndarray, k: int, part_index: int, per_seed: int) -> np
     scores ~1 at many angles, depths and types), and one badly placed seed fails them all.
     """
     M = scores.shape[0]
+    if M == 0:
+        return np.zeros((0, 5), np.int64)
     flat = scores.reshape(M, -1)
     p = min(per_seed, flat.shape[1])
     best = np.argpartition(-flat, p - 1, axis=1)[:, :p]  # (M,p) cell indices per seed

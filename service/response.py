@@ -4,6 +4,7 @@ both emit exactly this."""
 from __future__ import annotations
 
 import numpy as np
+
 from multigrasp.service.collision import posed_primitives
 from multigrasp.service.grasps import pose_dict
 from multigrasp.service.planner import PlanResult

@@ -15,6 +15,7 @@ import open3d as o3d
 import pytest
 import yaml
 from fastapi.testclient import TestClient
+
 from multigrasp.service import schemas
 from multigrasp.service.app import create_app
 from multigrasp.service.cli import main as cli_main

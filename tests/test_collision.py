@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from multigrasp.hands import get_hand
 from multigrasp.service import collision
 from multigrasp.service.grasps import frame_pose
@@ -42,7 +43,7 @@ def hand():
 
 def _check(pts, hand, q, wrist, approach, dist):
     scene = preprocess(pts)
-    cs = collision.build_collision_scene(scene, max_radius=0.03)
+    cs = collision.build_collision_scene(scene)
     fast = collision.hands_collide(cs, hand, q, wrist, approach, dist)[0]
     exact_free = collision.verify_exact(cs, hand, q, wrist, approach, dist)[0]
     return fast, exact_free
@@ -92,7 +93,7 @@ def test_fast_check_is_conservative_on_random_grasps(hand):
     blocks = [_block([x, y, 0.57], [0.04, 0.05, 0.06]) for x, y in [(-0.1, 0), (0.1, 0.05)]]
     pts = _table_cloud(np.concatenate(blocks))
     scene = preprocess(pts)
-    cs = collision.build_collision_scene(scene, max_radius=0.03)
+    cs = collision.build_collision_scene(scene)
     K = 60
     c = rng.integers(0, 16, K)
     w = rng.uniform(0.02, 0.06, K)

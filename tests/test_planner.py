@@ -7,11 +7,6 @@ import json
 import numpy as np
 import pytest
 import trimesh
-from multigrasp.service import collision
-from multigrasp.service.cli import main as cli_main
-from multigrasp.service.planner import Planner
-from multigrasp.service.response import plan_response
-from multigrasp.sim.scenes import make_scene
 
 from multigrasp.errors import (
     EmptyWorkspaceError,
@@ -20,6 +15,11 @@ from multigrasp.errors import (
     UnknownGraspTypeError,
     UnknownHandError,
 )
+from multigrasp.service import collision
+from multigrasp.service.cli import main as cli_main
+from multigrasp.service.planner import Planner
+from multigrasp.service.response import plan_response
+from multigrasp.sim.scenes import make_scene
 
 
 @pytest.fixture(scope="module")
@@ -186,3 +186,19 @@ def test_cli_json_and_table(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "rank" in out and "ms" in out
     assert cli_main(["plan", str(tmp_path / "missing.npy")]) == 2
+
+
+def test_no_objects_and_no_return_points(planner: Planner):
+    # A bare table: no seeds, no grasps, no crash.
+    u, v = np.meshgrid(np.linspace(-0.3, 0.3, 200), np.linspace(-0.3, 0.3, 200))
+    table = np.stack([u.ravel(), v.ravel(), np.full(u.size, 0.6)], 1).astype(np.float32)
+    res = planner.plan(table, seed=0)
+    assert len(res.grasps) == 0
+    # Depth cameras emit (0,0,0) for no-return pixels: dropped, same answer as without them.
+    _, cloud = _scene(10, 3)
+    with_zeros = np.concatenate([np.zeros((5000, 3), np.float32), cloud.points])
+    a = planner.plan(cloud.points, seed=0, top_k=5)
+    b = planner.plan(with_zeros, seed=0, top_k=5)
+    assert np.allclose(a.grasps.translation, b.grasps.translation)
+    with pytest.raises(InvalidCloudError):
+        planner.plan(np.zeros((1000, 3), np.float32))
