@@ -35,6 +35,10 @@ lint: install
 bench: install
 	$(PY) bench/plan_latency.py
 	$(PY) bench/collision.py
+	$(PY) bench/service_load.py
+
+openapi: install
+	$(VENV)/bin/multigrasp openapi --out openapi.yaml
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -12,6 +12,7 @@ import functools
 import json
 import time
 import uuid
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -21,6 +22,7 @@ from scipy.spatial.transform import Rotation
 
 from multigrasp.errors import InvalidParameterError
 from multigrasp.hands.hand import Hand, get_hand
+from multigrasp.hands.profile import shipped_profiles
 from multigrasp.models.decision import DecisionPolicy, load_checkpoint
 from multigrasp.models.representation.analytic import AnalyticRepresentation
 from multigrasp.models.representation.base import Representation
@@ -103,17 +105,26 @@ class Planner:
         self.representation = representation or AnalyticRepresentation()
         self.weights_dir = Path(weights_dir) if weights_dir is not None else None
         self._decision: dict[str, DecisionPolicy | None] = {}
-        self._feasibility: dict[int, FeasibilityTable] = {}
+        # Weak keys: inline hands come and go with their cache, and an id() could be reused.
+        self._feasibility: weakref.WeakKeyDictionary[Hand, FeasibilityTable] = (
+            weakref.WeakKeyDictionary()
+        )
 
     def feasibility(self, hand: Hand) -> FeasibilityTable:
         """The hand's pre-shape feasibility table (built on first use, then cached)."""
-        key = id(hand)
-        if key not in self._feasibility:
-            self._feasibility[key] = FeasibilityTable(hand)
-        return self._feasibility[key]
+        table = self._feasibility.get(hand)
+        if table is None:
+            table = self._feasibility[hand] = FeasibilityTable(hand)
+        return table
 
     def decision_for(self, hand: Hand) -> DecisionPolicy | None:
-        """The shipped decision model of that hand, or None (then the antipodal prior ranks)."""
+        """The shipped decision model of that hand, or None (then the antipodal prior ranks).
+
+        Only the shipped profile itself gets the shipped model: an inline profile that borrows
+        its name may differ in geometry or taxonomy.
+        """
+        if hand.name not in shipped_profiles() or get_hand(hand.name) is not hand:
+            return None
         if hand.name not in self._decision:
             self._decision[hand.name] = self._load_decision(hand)
         return self._decision[hand.name]

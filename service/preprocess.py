@@ -7,7 +7,7 @@ camera, and the support plane (RANSAC). All arrays are in the cloud (camera) fra
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import open3d as o3d
@@ -58,14 +58,15 @@ class SceneCloud:
     up: np.ndarray | None  # (3,) world up in the cloud frame when the camera pose is known
     tree: cKDTree  # over `points`
     voxel_size: float
+    _csr: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
     def raw_points_in_voxels(self, voxel_index: np.ndarray) -> np.ndarray:
         """(R',3) raw points of the given voxels: the observed points an exact check must see."""
-        order, starts = self._raw_order()
         voxel_index = np.unique(np.asarray(voxel_index, np.int64))
-        lo, hi = starts[voxel_index], starts[voxel_index + 1]
         if len(voxel_index) == 0:
             return np.zeros((0, 3), np.float32)
+        order, starts = self._raw_order()
+        lo, hi = starts[voxel_index], starts[voxel_index + 1]
         counts = hi - lo
         # Concatenate the ranges [lo, hi) without a Python loop.
         offsets = np.repeat(lo - np.concatenate([[0], np.cumsum(counts)[:-1]]), counts)
@@ -73,12 +74,12 @@ class SceneCloud:
         return self.raw_points[order[idx]]
 
     def _raw_order(self) -> tuple[np.ndarray, np.ndarray]:
-        if not hasattr(self, "_order"):
+        """Raw points grouped by voxel (CSR order and offsets), built on first use."""
+        if self._csr is None:
             order = np.argsort(self.raw_voxel, kind="stable")
             counts = np.bincount(self.raw_voxel, minlength=len(self.points))
-            self._order = order
-            self._starts = np.concatenate([[0], np.cumsum(counts)])
-        return self._order, self._starts
+            self._csr = (order, np.concatenate([[0], np.cumsum(counts)]))
+        return self._csr
 
 
 def validate_cloud(points) -> np.ndarray:

@@ -132,29 +132,27 @@ def _geoms(hand: Hand, li: int, prefix: str) -> list[str]:
 def finger_torque_limits(hand: Hand) -> np.ndarray:
     """(n_act,) torque (N·m) or force (N, prismatic) limit of each actuator, device order.
 
-    By virtual work the contact point of the actuator's finger (its fingertip contact, wrap 0)
-    then pushes with at most ``max_force`` N: limit = max_force × |d p_contact / d q_act|, the
-    derivative taken with the couplings at the middle of the joint's range.
+    By virtual work every finger the actuator moves (through couplings too: both jaws of a
+    parallel gripper) then pushes with at most ``max_force`` N at its fingertip contact (wrap 0):
+    limit = max_force × Σ_fingers |d p_contact / d q_act|, the derivative taken at the middle of
+    the joint ranges.
     """
     ch, p = hand.chain, hand.profile
     li = {n: i for i, n in enumerate(hand.link_names)}
-    joint_child = {j.name: j.child for j in p.joints}
     out = np.empty(len(p.actuators))
+    h = 1e-4
     for a_i, act in enumerate(p.actuators):
-        child = joint_child[act.joint]
-        finger = next((f for f in p.fingers if child in f.links), None)
         j = hand.joint_names.index(act.joint)
-        if finger is None:
-            out[a_i] = act.max_force * 0.05  # no finger on this joint: a 5 cm lever
-            continue
-        c = finger.contacts[0]
         q = 0.5 * (ch.lower + ch.upper)[None].repeat(2, 0)
-        h = 1e-4
         q[0, j] -= h
         q[1, j] += h
-        T = kin.forward_kinematics(ch, q)[:, li[c.link]]
-        pts = T[:, :3, :3] @ np.asarray(c.point) + T[:, :3, 3]
-        lever = float(np.linalg.norm(pts[1] - pts[0]) / (2 * h))
+        T = kin.forward_kinematics(ch, q)
+        lever = 0.0
+        for f in p.fingers:
+            c = f.contacts[0]
+            Tl = T[:, li[c.link]]
+            pts = Tl[:, :3, :3] @ np.asarray(c.point) + Tl[:, :3, 3]
+            lever += float(np.linalg.norm(pts[1] - pts[0]) / (2 * h))
         out[a_i] = act.max_force * max(lever, 1e-3)
     return out
 
@@ -256,6 +254,7 @@ def option_xml(timestep: float = 0.002) -> str:
     """The <option> shared by every model here: small step, elliptic cones, no-slip passes (the
     fingers otherwise creep on a held object), implicit damping for the stiff servos."""
     return (
+        '<compiler angle="radian" autolimits="true"/>\n  '
         f'<option timestep="{timestep:.9g}" gravity="0 0 -9.81" cone="elliptic" '
         'impratio="10" noslip_iterations="3" integrator="implicitfast" iterations="50" '
         'tolerance="1e-8"/>'

@@ -15,6 +15,7 @@ import httpx
 import numpy as np
 import pytest
 import uvicorn
+
 from multigrasp.client import (
     ApiError,
     AsyncGraspClient,

@@ -7,6 +7,8 @@ import json
 import numpy as np
 import pytest
 import torch
+
+from multigrasp.errors import CheckpointError
 from multigrasp.models.decision import (
     CARD_FILE,
     WEIGHTS_FILE,
@@ -16,8 +18,6 @@ from multigrasp.models.decision import (
     masked_bce,
     save_checkpoint,
 )
-
-from multigrasp.errors import CheckpointError
 
 A, D, C = 12, 5, 16
 

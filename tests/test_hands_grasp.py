@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from multigrasp.hands.hand import COVER_TOLERANCE, GraspConfiguration, get_hand
-from multigrasp.hands.taxonomy import FINGER_SETS, WRAP_LEVELS
 
 from multigrasp.errors import UnknownGraspTypeError
+from multigrasp.hands.hand import COVER_TOLERANCE, GraspConfiguration, get_hand
+from multigrasp.hands.taxonomy import FINGER_SETS, WRAP_LEVELS
 
 DEPTHS = np.array([0.01, 0.02, 0.03, 0.04, 0.05])
 
@@ -195,6 +195,7 @@ def test_parallel_jaw_through_same_api():
 
 def test_inline_profile_dict():
     import yaml
+
     from multigrasp.hands.profile import PROFILE_DIR
 
     d = yaml.safe_load((PROFILE_DIR / "parallel_jaw.yaml").read_text())

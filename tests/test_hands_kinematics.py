@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from multigrasp.hands.hand import get_hand
 
 LENGTHS = {"index": 0.045, "middle": 0.048, "ring": 0.045, "little": 0.037}

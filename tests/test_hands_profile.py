@@ -6,9 +6,9 @@ import copy
 
 import pytest
 import yaml
-from multigrasp.hands.profile import PROFILE_DIR, HandProfile, load_profile, shipped_profiles
 
 from multigrasp.errors import ProfileError, UnknownHandError
+from multigrasp.hands.profile import PROFILE_DIR, HandProfile, load_profile, shipped_profiles
 
 
 @pytest.fixture(scope="module")

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+
+from multigrasp.errors import InvalidCloudError
 from multigrasp.models.representation import (
     DEPTHS,
     NUM_ANGLES,
@@ -12,8 +14,6 @@ from multigrasp.models.representation import (
     Representation,
     grasp_rotation,
 )
-
-from multigrasp.errors import InvalidCloudError
 
 TOP = np.array([0.0, 0.0, 1.0])
 

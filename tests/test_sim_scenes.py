@@ -6,6 +6,8 @@ import numpy as np
 import open3d as o3d
 import pytest
 import trimesh
+from scipy.spatial import ConvexHull
+
 from multigrasp.sim import (
     CATEGORIES,
     DepthCamera,
@@ -19,7 +21,6 @@ from multigrasp.sim import (
     stable_poses,
 )
 from multigrasp.sim.objects import KINDS, MAX_SIZE, MIN_SIZE
-from scipy.spatial import ConvexHull
 
 SEEDS = (0, 1, 2)
 

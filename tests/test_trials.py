@@ -9,6 +9,7 @@ import threading
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+
 from multigrasp.service.app import create_app
 from multigrasp.service.cli import main as cli_main
 from multigrasp.service.settings import Settings
