@@ -316,4 +316,3 @@ class SimWorld:
 
     def sim_time(self) -> float:
         return float(self.data.time)
-

@@ -8,6 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 import trimesh
+
 from multigrasp.hands import kinematics as kin
 from multigrasp.hands.hand import get_hand
 from multigrasp.sim.camera import DepthCamera, look_at
@@ -273,3 +274,25 @@ def test_random_trials_stay_stable(inspire):
     assert any(r.success for r in res)  # not everything fails
     wall = np.array([r.wall_time for r in res])
     assert np.median(wall) < 0.5  # generous bound for a loaded CI machine (typ. ~0.05 s)
+
+
+@pytest.mark.slow
+def test_planner_grasps_run_in_sim(inspire):
+    """End to end: render, plan (camera frame), execute; some planned grasps hold."""
+    from multigrasp.service.planner import Planner
+
+    planner, results = Planner(), []
+    for s in range(3):
+        scene = make_scene(s, num_objects=5)
+        cloud = scene.render()
+        plan = planner.plan(cloud.points, camera_pose=cloud.camera_pose, mode="explore", seed=s,
+                            top_k=5)  # fmt: skip
+        world = SimWorld(scene, inspire)
+        world.settle()
+        for k in range(len(plan.grasps)):
+            g = TrialGrasp.from_rows(plan.grasps, k)
+            results.append(
+                run_trial(world, g, cloud.camera_pose, inspire, np.random.default_rng(k))
+            )
+    assert results and "unstable" not in {r.reason for r in results}
+    assert sum(r.success for r in results) >= len(results) // 3
