@@ -34,7 +34,7 @@ EXACT_STEP = 0.005
 #: Side of the triangle that stands for one observed point in the fcl scene (m).
 POINT_SIZE = 2e-4
 #: Spheres per bounding group in the two-level batched test.
-GROUP_SIZE = 8
+GROUP_SIZE = 4
 
 
 @dataclass
@@ -260,19 +260,18 @@ def _plane_clear(prim: dict[str, np.ndarray], k: int, plane, clearance: float, s
     return not np.any(box_h < clearance)
 
 
-def _inside_mask(points: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """(P,) bool: point p lies inside at least one sphere (centers (S,3), radii (S,)).
+def _points_in_spheres(tree: cKDTree, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Indices (into the tree's points) of the points inside at least one sphere.
 
-    Exact: the covers use a handful of distinct radii, so one nearest-centre query per radius
-    class decides it.
+    Counting first (no Python lists) settles the common case, no point at all; only the
+    spheres that hold a point are then asked which.
     """
-    inside = np.zeros(len(points), bool)
-    if len(points) == 0:
-        return inside
-    for r in np.unique(radii):
-        d, _ = cKDTree(centers[radii == r]).query(points, k=1, distance_upper_bound=float(r))
-        inside |= d < r
-    return inside
+    counts = tree.query_ball_point(centers, radii, return_length=True, workers=2)
+    hot = np.flatnonzero(counts)
+    if len(hot) == 0:
+        return np.zeros(0, np.int64)
+    lists = tree.query_ball_point(centers[hot], radii[hot], return_sorted=False)
+    return np.unique(np.concatenate([np.asarray(v, np.int64) for v in lists]))
 
 
 @dataclass
@@ -331,10 +330,7 @@ def verify_one(
         gather = np.concatenate([gather, shifts[-1:]])
     sweep_c = (centers[k][None] + gather[:, None]).reshape(-1, 3)
     sweep_r = (np.tile(np.sqrt(radii**2 + 0.005**2), len(gather)) + reach).astype(np.float32)
-    lo = sweep_c.min(axis=0) - sweep_r.max()
-    hi = sweep_c.max(axis=0) + sweep_r.max()
-    box = np.flatnonzero(np.all((scene.points >= lo) & (scene.points <= hi), axis=1))
-    voxels = box[_inside_mask(scene.points[box], sweep_c, sweep_r)]
+    voxels = _points_in_spheres(scene.tree, sweep_c, sweep_r)
     if len(voxels) == 0:
         return True
     pts = scene.raw_points_in_voxels(voxels)
@@ -343,15 +339,16 @@ def verify_one(
         # they are the table's own noise.
         h = pts @ cs.plane[:3].astype(np.float32) + np.float32(cs.plane[3])
         pts = pts[h > cs.plane_clearance]
-    pts = pts[
-        _inside_mask(
-            pts,
-            (centers[k][None] + shifts[:, None]).reshape(-1, 3),
-            np.tile(radii, len(shifts)),
-        )
-    ]
     if len(pts) == 0:
+        return True
+    inside = _points_in_spheres(
+        cKDTree(pts),
+        (centers[k][None] + shifts[:, None]).reshape(-1, 3),
+        np.tile(radii, len(shifts)),
+    )
+    if len(inside) == 0:
         return True  # no point inside the cover at any step, so none inside the hand
+    pts = pts[inside]
     # The sweep is a pure translation, so move the points instead of the hand: one BVH,
     # one fcl object per step sharing it.
     bvh = _points_bvh(pts)

@@ -1,0 +1,368 @@
+"""Clearing a plate (DESIGN §11): render → plan → execute the best grasp → repeat.
+
+One plate is a scene made from ``(seed, plate index)``; its clearing loop runs attempts until
+the table is empty or ``max_failures`` attempts in a row failed. After a success the lifted
+object is removed and the world settles; after a failure the world settles too, so whatever
+the hand knocked over stays knocked over (as on a real table). Every attempt re-renders the
+live objects at their settled poses.
+
+Everything is derived from ``(seed, plate index, attempt index)`` — the scene, the depth noise
+of each render, the planner's seed, the shake direction of each trial — so a plate clears the
+same way in any process, any order, any number of times. That is what makes ``sim collect``
+resumable and ``sim bench`` reproducible.
+
+Policies (the hand and the planner mode):
+
+* ``explore``: the paper's data-collection policy on the Inspire hand (a random grasp type per
+  seed, its highest antipodal score, collision-free);
+* ``model``: exploit on the Inspire hand with the shipped decision model, or the antipodal
+  prior when none is shipped (the planner's ``models["ranking"]`` says which);
+* ``two-finger``: the ``parallel_jaw`` hand executing the representation's best antipodal
+  grasp (exploit; the parallel jaw has one type and no decision model).
+
+Units: metres, seconds; ``plan_ms``/``render_ms`` in milliseconds (wall clock).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from multigrasp.hands.hand import Hand, get_hand
+
+from .camera import DepthCamera
+from .objects import CATEGORIES, SimObject, load_objects
+from .physics import SimWorld
+from .scenes import REGION, TABLE_SIZE, Scene, _camera_pose, _place, make_scene, make_table
+from .trial import TrialGrasp, run_trial
+
+__all__ = [
+    "Attempt",
+    "ObjectSource",
+    "POLICIES",
+    "Plate",
+    "Policy",
+    "clear_plate",
+    "make_plate",
+    "plate_seed",
+]
+
+MAX_OBJECTS = 12  # objects per plate are drawn uniformly from 1..MAX_OBJECTS
+MAX_FAILURES = 3  # failed attempts in a row that end a plate
+FELL_OFF_Z = -0.02  # m: an object whose lowest point is this far below the table top fell off
+
+
+@dataclass(frozen=True)
+class Policy:
+    """Which hand executes and how the planner ranks (``mode`` = exploit | explore)."""
+
+    name: str
+    hand: str
+    mode: str
+
+
+POLICIES: dict[str, Policy] = {
+    "explore": Policy("explore", "inspire", "explore"),
+    "model": Policy("model", "inspire", "exploit"),
+    "two-finger": Policy("two-finger", "parallel_jaw", "exploit"),
+}
+
+
+@dataclass(frozen=True)
+class ObjectSource:
+    """Where plates get their objects: the builtin procedural categories, or a folder.
+
+    Attributes:
+        spec: ``"builtin"`` or a folder of OBJ/STL/PLY/URDF files.
+        tag: short, stable name of the set (part of every trial id): ``"builtin"`` or
+            ``"dir-<hash of the files' relative paths and sizes>"``.
+    """
+
+    spec: str = "builtin"
+
+    @property
+    def builtin(self) -> bool:
+        return self.spec == "builtin"
+
+    @property
+    def tag(self) -> str:
+        if self.builtin:
+            return "builtin"
+        root = Path(self.spec)
+        h = hashlib.sha1()
+        for p in sorted(q for q in root.rglob("*") if q.is_file()):
+            h.update(f"{p.relative_to(root).as_posix()}:{p.stat().st_size};".encode())
+        return "dir-" + h.hexdigest()[:10]
+
+    def load(self) -> list[SimObject] | None:
+        """The folder's objects (None for builtin); load once per process, it takes seconds."""
+        if self.builtin:
+            return None
+        objects = load_objects(self.spec)
+        if not objects:
+            raise ValueError(f"no OBJ/STL/PLY/URDF objects under {self.spec}")
+        return objects
+
+
+@dataclass
+class Attempt:
+    """One attempt on a plate: a plan and, when it returned a grasp, its executed trial.
+
+    Attributes:
+        plate: plate index; attempt: attempt index on the plate (0, 1, ...); trial: index of
+            the executed trial on the plate (-1 when the planner returned no grasp).
+        executed: a grasp was executed (False: ``reason == "no_grasp"``).
+        success, reason: the trial's verdict (``TrialResult.reason`` or ``"no_grasp"``).
+        target: scene index of the object the grasp aimed at (the label of the cloud point
+            nearest the grasp centre), -1 if none; held: index of the object lifted, -1.
+        target_name, target_category: that object's name and category ("" if none).
+        features: (A,D,2) float32 representation of the executed grasp's seed (None if none).
+        a, d, c: the executed grasp's angle, depth and grasp-type indices.
+        score: its ranking score.
+        sim_time: simulated seconds of the trial (0 without one).
+        trial_wall_s, plan_ms, render_ms: wall-clock costs (not reproducible; never stored).
+        num_points: points in the rendered cloud.
+    """
+
+    plate: int
+    attempt: int
+    trial: int
+    executed: bool
+    success: bool
+    reason: str
+    target: int = -1
+    held: int = -1
+    target_name: str = ""
+    target_category: str = ""
+    features: np.ndarray | None = None
+    a: int = -1
+    d: int = -1
+    c: int = -1
+    score: float = 0.0
+    sim_time: float = 0.0
+    trial_wall_s: float = 0.0
+    plan_ms: float = 0.0
+    render_ms: float = 0.0
+    num_points: int = 0
+
+
+@dataclass
+class Plate:
+    """A cleared (or abandoned) plate: its attempts and how it ended.
+
+    Attributes:
+        index, scene_seed: plate index and the seed its scene was made from.
+        num_objects: objects on the plate at the start; names/categories per object.
+        attempts: in order.
+        picked: objects lifted off; fell_off: objects knocked off the table.
+        ranking: the planner's ``models["ranking"]`` (explore, decision-model, antipodal-prior).
+        wall_s: wall-clock seconds for the whole plate (build, settle, render, plan, trials).
+    """
+
+    index: int
+    scene_seed: int
+    num_objects: int
+    names: list[str]
+    categories: list[str]
+    attempts: list[Attempt] = field(default_factory=list)
+    picked: int = 0
+    fell_off: int = 0
+    ranking: str = ""
+    wall_s: float = 0.0
+
+
+def plate_seed(seed: int, index: int) -> int:
+    """The scene seed of plate ``index`` of a run seeded ``seed``: a stable 63-bit hash."""
+    return int(np.random.SeedSequence([int(seed), int(index)]).generate_state(2, np.uint64)[0] >> 1)
+
+
+def _sub_seed(scene_seed: int, attempt: int, stream: int) -> int:
+    """Independent stream ``stream`` (1 render noise, 2 planner, 3 trial) of one attempt."""
+    ss = np.random.SeedSequence([scene_seed, attempt, stream])
+    return int(ss.generate_state(1, np.uint32)[0])
+
+
+def make_plate(
+    seed: int, index: int, objects: Sequence[SimObject] | None = None
+) -> tuple[int, Scene]:
+    """(scene seed, scene) of plate ``index``: 1..MAX_OBJECTS objects resting on the table.
+
+    ``objects`` None draws from the builtin categories (``make_scene``); otherwise objects are
+    drawn with replacement from the given list and placed like ``make_scene`` places them.
+    """
+    s = plate_seed(seed, index)
+    n = int(np.random.default_rng([s, 0]).integers(1, MAX_OBJECTS + 1))
+    if objects is None:
+        return s, make_scene(seed=s, num_objects=n, categories=CATEGORIES)
+    return s, _scene_of(s, n, objects)
+
+
+def _scene_of(seed: int, n: int, pool: Sequence[SimObject]) -> Scene:
+    """``make_scene`` for a fixed object list: same placement rules, same camera."""
+    rng = np.random.default_rng(seed)
+    area = np.asarray(REGION, dtype=float)
+    limit = np.asarray(TABLE_SIZE) - 0.05
+    chosen: list[SimObject] = []
+    poses: list[np.ndarray] = []
+    footprints: list[np.ndarray] = []
+    while len(chosen) < n:
+        obj = pool[int(rng.integers(len(pool)))]
+        placed = _place(rng, obj, footprints, area, clutter=0.2, tries=50)
+        if placed is None:
+            if np.all(area >= limit):
+                break  # the table is full: a plate with fewer objects
+            area = np.minimum(area * 1.1, limit)
+            continue
+        chosen.append(obj)
+        poses.append(placed[0])
+        footprints.append(placed[1])
+    camera_pose = _camera_pose(rng, (0.5, 0.7), np.deg2rad(15.0))
+    return Scene(chosen, poses, make_table(), DepthCamera(pose=camera_pose), seed)
+
+
+def _live_scene(world: SimWorld, live: np.ndarray) -> Scene:
+    """The objects still on the table at their current poses (for rendering)."""
+    s = world.scene
+    poses = world.object_poses()
+    idx = np.flatnonzero(live)
+    return Scene([s.objects[i] for i in idx], [poses[i] for i in idx], s.table, s.camera, s.seed)
+
+
+def _target(points: np.ndarray, labels: np.ndarray, centre: np.ndarray) -> int:
+    """Label (index into the rendered objects) of the object point nearest ``centre`` (3,)."""
+    obj = labels >= 0
+    if not obj.any():
+        return -1
+    d = np.linalg.norm(points[obj] - centre, axis=1)
+    return int(labels[obj][int(np.argmin(d))])
+
+
+def clear_plate(
+    seed: int,
+    index: int,
+    policy: Policy,
+    planner,
+    hand: Hand | None = None,
+    objects: Sequence[SimObject] | None = None,
+    max_failures: int = MAX_FAILURES,
+    max_attempts: int | None = None,
+) -> Plate:
+    """Clear plate ``index`` of the run seeded ``seed`` with ``policy``.
+
+    Args:
+        planner: a ``service.planner.Planner`` (in-process; one per worker).
+        hand: the policy's ``Hand`` (default ``get_hand(policy.hand)``).
+        objects: object pool of an ``--objects DIR`` run, None for builtin.
+        max_failures: attempts in a row without a success that end the plate.
+        max_attempts: hard cap on attempts (default 4 × objects + max_failures).
+
+    Returns:
+        The ``Plate`` with every attempt, in order.
+    """
+    t_plate = time.perf_counter()
+    hand = hand or get_hand(policy.hand)
+    scene_seed, scene = make_plate(seed, index, objects)
+    n = len(scene.objects)
+    plate = Plate(
+        index, scene_seed, n, [o.name for o in scene.objects], [o.category for o in scene.objects]
+    )
+    world = SimWorld(scene, hand)
+    world.settle()
+    cap = max_attempts if max_attempts is not None else 4 * n + max_failures
+    failures, trials = 0, 0
+    for k in range(cap):
+        live = ~world.removed
+        if not live.any() or failures >= max_failures:
+            break
+        att = _attempt(world, live, policy, planner, hand, scene_seed, index, k, trials, plate)
+        plate.attempts.append(att)
+        if att.executed:
+            trials += 1
+        if att.success:
+            world.remove(att.held)
+            plate.picked += 1
+            failures = 0
+        else:
+            failures += 1
+        world.settle(max_time=1.0 if att.success else 2.0)
+        plate.fell_off += _drop_fallen(world)
+    plate.wall_s = time.perf_counter() - t_plate
+    return plate
+
+
+def _attempt(
+    world: SimWorld,
+    live: np.ndarray,
+    policy: Policy,
+    planner,
+    hand: Hand,
+    scene_seed: int,
+    plate_index: int,
+    k: int,
+    trial_index: int,
+    plate: Plate,
+) -> Attempt:
+    """Render the live objects, plan, execute the best grasp (if any)."""
+    t0 = time.perf_counter()
+    cloud = _live_scene(world, live).render(np.random.default_rng(_sub_seed(scene_seed, k, 1)))
+    t1 = time.perf_counter()
+    # top_k=1: the best grasp is the same, and collision checking stops at the first accepted
+    result = planner.plan(
+        cloud.points,
+        camera_pose=cloud.camera_pose,
+        mode=policy.mode,
+        hand=hand,
+        seed=_sub_seed(scene_seed, k, 2),
+        top_k=1,
+    )
+    t2 = time.perf_counter()
+    plate.ranking = result.models["ranking"] or ""
+    timing = {"plan_ms": (t2 - t1) * 1e3, "render_ms": (t1 - t0) * 1e3, "num_points": len(cloud.points)}
+    g = result.grasps
+    if len(g) == 0:
+        return Attempt(plate_index, k, -1, False, False, "no_grasp", **timing)
+    live_idx = np.flatnonzero(live)
+    lab = _target(cloud.points, cloud.labels, np.asarray(g.translation[0], np.float64))
+    target = int(live_idx[lab]) if lab >= 0 else -1
+    res = run_trial(
+        world,
+        TrialGrasp.from_rows(g, 0),
+        cloud.camera_pose,
+        hand,
+        np.random.default_rng(_sub_seed(scene_seed, k, 3)),
+    )
+    if target < 0:
+        target = int(res.object_index)  # aimed at the table yet lifted something: credit it
+    return Attempt(
+        plate=plate_index,
+        attempt=k,
+        trial=trial_index,
+        executed=True,
+        success=bool(res.success),
+        reason=res.reason,
+        target=target,
+        held=int(res.object_index),
+        target_name=plate.names[target] if target >= 0 else "",
+        target_category=plate.categories[target] if target >= 0 else "",
+        features=np.asarray(g.features[0], np.float32),
+        a=int(g.angle_index[0]),
+        d=int(g.depth_index[0]),
+        c=int(g.type_index[0]),
+        score=float(g.score[0]),
+        sim_time=float(res.sim_time),
+        trial_wall_s=float(res.wall_time),
+        **timing,
+    )
+
+
+def _drop_fallen(world: SimWorld) -> int:
+    """Remove live objects that fell off the table (nothing can pick them); returns how many."""
+    fallen = np.flatnonzero(~world.removed & (world.lowest_points() < FELL_OFF_Z))
+    for i in fallen:
+        world.remove(int(i))
+    return len(fallen)
