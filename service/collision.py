@@ -148,27 +148,11 @@ def hands_collide(
     return hit
 
 
-def corridor_collides(
-    cs: CollisionScene,
-    hand,
-    q: np.ndarray,
-    wrist: np.ndarray,
-    approach: np.ndarray,
-    approach_distance: float,
-    step: float = 0.01,
-) -> np.ndarray:
-    """(K,) bool: the approach corridor alone (every step back along the approach except the
-    final pose) collides. Arguments as `hands_collide`."""
-    if len(q) == 0 or approach_distance <= 0:
-        return np.zeros(len(q), bool)
-    centers, radii = posed_spheres(hand, q, wrist)
-    return _corridor(cs, centers, radii, approach, approach_distance, step)
-
-
 def corridor_hits(
     cs: CollisionScene, posed, approach: np.ndarray, approach_distance: float, step: float = 0.01
 ) -> np.ndarray:
-    """corridor_collides for already posed hands (a PosedHands)."""
+    """(K,) bool: the approach corridor alone (every step back along the approach except the
+    final pose) of already posed hands (a PosedHands) collides; arguments as hands_collide."""
     if len(approach) == 0 or approach_distance <= 0:
         return np.zeros(len(approach), bool)
     return _corridor(cs, posed.centers, posed.radii, approach, approach_distance, step)

@@ -46,6 +46,7 @@ __all__ = [
     "ObjectSource",
     "POLICIES",
     "Plate",
+    "PlateRunner",
     "Policy",
     "clear_plate",
     "make_plate",
@@ -366,3 +367,80 @@ def _drop_fallen(world: SimWorld) -> int:
     for i in fallen:
         world.remove(int(i))
     return len(fallen)
+
+
+# ---------------------------------------------------------------------------------------------
+# running plates in worker processes
+
+_WORKER: dict = {}  # per process: the policy's planner, hand and object pool
+
+
+def _init_worker(policy: Policy, objects: ObjectSource) -> None:
+    from multigrasp.service.planner import Planner
+
+    _WORKER.update(
+        policy=policy, planner=Planner(), hand=get_hand(policy.hand), objects=objects.load()
+    )
+
+
+def _run_plate(seed: int, index: int) -> Plate:
+    w = _WORKER
+    return clear_plate(seed, index, w["policy"], w["planner"], w["hand"], w["objects"])
+
+
+class _Now:
+    """A plate cleared in this process when its result is asked for (the ``workers=1`` path)."""
+
+    def __init__(self, seed: int, index: int):
+        self.args = (seed, index)
+
+    def result(self) -> Plate:
+        return _run_plate(*self.args)
+
+    def cancel(self) -> bool:
+        return True
+
+
+class PlateRunner:
+    """Clears plates of one run (seed, policy, objects) in ``workers`` processes.
+
+    Each worker process builds its own Planner, hand and object pool once. ``workers=1``
+    clears plates in this process, lazily, when ``result()`` is called. Processes are spawned,
+    not forked: MuJoCo, Open3D and BLAS thread pools are not fork-safe.
+    """
+
+    def __init__(self, seed: int, policy: Policy, objects: ObjectSource, workers: int = 2):
+        self.seed, self.policy, self.objects = int(seed), policy, objects
+        self.workers = max(1, int(workers))
+        self._pool = None
+
+    def __enter__(self) -> PlateRunner:
+        if self.workers > 1:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._pool = ProcessPoolExecutor(
+                self.workers,
+                mp_context=mp.get_context("spawn"),
+                initializer=_init_worker,
+                initargs=(self.policy, self.objects),
+            )
+        elif not _WORKER or _WORKER.get("policy") != self.policy:
+            _init_worker(self.policy, self.objects)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def submit(self, index: int):
+        """A future-like with ``result() -> Plate`` for plate ``index``."""
+        if self._pool is None:
+            return _Now(self.seed, index)
+        return self._pool.submit(_run_plate, self.seed, int(index))
+
+    @property
+    def window(self) -> int:
+        """Plates kept in flight: two per worker, so no worker waits for the parent."""
+        return 2 * self.workers
