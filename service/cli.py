@@ -64,6 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--geometry", action="store_true", help="include posed collision geometry")
     plan.set_defaults(func=_cmd_plan)
     _add_service_commands(sub)
+    _add_sim_commands(sub)
     return parser
 
 
@@ -87,6 +88,70 @@ def _add_service_commands(sub) -> None:
     export.add_argument("--out", required=True, help="FILE.npz or FILE.parquet")
     export.add_argument("--hand", default=None, help="only this hand's trials")
     export.set_defaults(func=_cmd_trials_export)
+
+
+def _add_sim_commands(sub) -> None:
+    """`sim collect` and `sim bench` (closed-loop runs in MuJoCo, planner in-process)."""
+    simp = sub.add_parser("sim", help="simulated grasp trials")
+    ssub = simp.add_subparsers(dest="sim_command", required=True)
+    col = ssub.add_parser(
+        "collect", help="collect exploration trials into a trial store (resumable)"
+    )
+    col.add_argument("--trials", type=int, required=True, help="trials to reach in the store")
+    col.add_argument("--seed", type=int, default=0, help="run seed (same seed, same trials)")
+    col.add_argument("--out", required=True, help="SQLite trial store, e.g. trials.db")
+    col.add_argument("--hand", default="inspire", help="shipped hand profile")
+    col.add_argument("--objects", default="builtin", help="'builtin' or a folder of OBJ/URDF")
+    col.add_argument("--workers", type=int, default=2, help="processes clearing plates")
+    col.add_argument("--no-progress", action="store_true", help="no progress bar")
+    col.set_defaults(func=_cmd_sim_collect)
+
+    ben = ssub.add_parser("bench", help="clear N plates with a policy and report success")
+    ben.add_argument("--policy", choices=["model", "explore", "two-finger"], default="model")
+    ben.add_argument("--objects", default="builtin", help="'builtin' or a folder of OBJ/URDF")
+    ben.add_argument("--scenes", type=int, default=10, help="plates to clear")
+    ben.add_argument("--seed", type=int, default=0)
+    ben.add_argument("--workers", type=int, default=2, help="processes clearing plates")
+    ben.add_argument("--json", default=None, metavar="OUT", help="also write the summary here")
+    ben.set_defaults(func=_cmd_sim_bench)
+
+
+def _cmd_sim_collect(args) -> int:
+    from multigrasp.sim.collect import collect
+
+    if args.trials < 1:
+        print("multigrasp: error: --trials must be >= 1", file=sys.stderr)
+        return 2
+    st = collect(
+        args.out,
+        args.trials,
+        seed=args.seed,
+        hand=args.hand,
+        objects=args.objects,
+        workers=args.workers,
+        progress=not args.no_progress,
+    )
+    rate = f"{st.successes / st.seen:.1%}" if st.seen else "n/a"
+    print(
+        f"{st.trials} trials in {args.out}: {st.written} written, {st.present} already stored; "
+        f"success {rate} over {st.seen} cleared; {st.plates_cleared} plates cleared, "
+        f"{st.plates_skipped} skipped; {st.trials_per_s:.2f} trials/s",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def _cmd_sim_bench(args) -> int:
+    from multigrasp.sim.bench import bench, format_report, write_json
+
+    r = bench(
+        args.policy, scenes=args.scenes, seed=args.seed, objects=args.objects,
+        workers=args.workers,
+    )  # fmt: skip
+    print(format_report(r))
+    if args.json:
+        write_json(r, args.json)
+    return 0
 
 
 def _cmd_serve(args) -> int:

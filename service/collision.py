@@ -92,7 +92,7 @@ def _groups(centers: np.ndarray, radii: np.ndarray, size: int):
     return mid.astype(np.float32), reach.max(axis=-1).astype(np.float32)
 
 
-def _sets_collide(cs: CollisionScene, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
+def sets_collide(cs: CollisionScene, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """(B,) bool for B sphere sets (B,S,3) with radii (S,): two-level test, group bounding
     spheres first, then only the members of groups that touch something."""
     B, S = centers.shape[:2]
@@ -112,10 +112,25 @@ def _sets_collide(cs: CollisionScene, centers: np.ndarray, radii: np.ndarray) ->
     return out
 
 
+def _per_posture(fn, q: np.ndarray, posed: tuple[int, ...]):
+    """fn(q) for postures q (K,J), evaluated once per distinct posture.
+
+    Pre-shapes come from the hand's 1 mm width table, so K candidates share far fewer
+    postures, and forward kinematics is the costliest part of posing hands. The outputs listed
+    in `posed` have a leading K axis and are expanded back; the others (radii, half extents)
+    are per-primitive constants.
+    """
+    uq, inverse = np.unique(q, axis=0, return_inverse=True)
+    if len(uq) == len(q):
+        return fn(q)
+    inverse = inverse.reshape(-1)
+    return tuple(np.asarray(o)[inverse] if i in posed else o for i, o in enumerate(fn(uq)))
+
+
 def posed_spheres(hand, q: np.ndarray, wrist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The hand's sphere cover at postures q (K,J) and wrist poses (K,4,4): centres (K,S,3),
     radii (S,), cloud frame."""
-    c, r = hand.sphere_cover(q)
+    c, r = _per_posture(hand.sphere_cover, q, posed=(0,))
     centers = np.einsum("kij,ksj->ksi", wrist[:, :3, :3], c) + wrist[:, None, :3, 3]
     return centers.astype(np.float32), np.asarray(r, np.float32)
 
@@ -141,7 +156,7 @@ def hands_collide(
     if K == 0:
         return np.zeros(0, bool)
     centers, radii = posed_spheres(hand, q, wrist)
-    hit = _sets_collide(cs, centers, radii)
+    hit = sets_collide(cs, centers, radii)
     alive = np.flatnonzero(~hit)
     if approach_distance > 0 and len(alive):
         hit[alive] = _corridor(cs, centers[alive], radii, approach[alive], approach_distance, step)
@@ -165,7 +180,7 @@ def _corridor(cs, centers, radii, approach, approach_distance: float, step: floa
     swept = centers[:, None] - offsets[None, :, None, None] * approach[:, None, None, :]
     swept_r = np.sqrt(radii**2 + (step / 2) ** 2).astype(np.float32)
     S = len(radii)
-    return _sets_collide(cs, swept.reshape(-1, S, 3), swept_r).reshape(len(centers), -1).any(1)
+    return sets_collide(cs, swept.reshape(-1, S, 3), swept_r).reshape(len(centers), -1).any(1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -220,8 +235,8 @@ def posed_primitives(hand, q: np.ndarray, wrist: np.ndarray) -> dict[str, np.nda
     Returns cap_a, cap_b (K,Nc,3), cap_r (Nc,), box_c (K,Nb,3), box_R (K,Nb,3,3), box_h (Nb,3).
     """
     R, t = wrist[:, None, :3, :3], wrist[:, None, :3, 3]
-    a, b, r = hand.capsules(q)
-    c, Rb, h = hand.boxes(q)
+    a, b, r = _per_posture(hand.capsules, q, posed=(0, 1))
+    c, Rb, h = _per_posture(hand.boxes, q, posed=(0, 1))
     return {
         "cap_a": np.einsum("knij,knj->kni", np.broadcast_to(R, a.shape[:2] + (3, 3)), a) + t,
         "cap_b": np.einsum("knij,knj->kni", np.broadcast_to(R, b.shape[:2] + (3, 3)), b) + t,

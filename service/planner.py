@@ -238,17 +238,21 @@ class Planner:
         without checking corridors or exact geometry of grasps that would be suppressed anyway.
         """
         cs = collision.build_collision_scene(scene)
-        hit = collision.hands_collide(
-            cs, hand, grasps.q_preshape, grasps.wrist, grasps.rotation[:, :, 0], 0.0
-        )
-        free = grasps.take(~hit).sorted()
+        centers, radii = collision.posed_spheres(hand, grasps.q_preshape, grasps.wrist)
+        hit = collision.sets_collide(cs, centers, radii)
+        order = np.flatnonzero(~hit)[np.argsort(-grasps.score[~hit], kind="stable")]
+        free, centers = grasps.take(order), centers[order]
         clock.lap("collision")
         accepted: list[int] = []
         for start in range(0, len(free), _CHUNK):
             if len(accepted) >= opts.top_k:
                 break
             chunk = np.arange(start, min(start + _CHUNK, len(free)))
-            posed = collision.PosedHands.of(hand, free.q_preshape[chunk], free.wrist[chunk])
+            posed = collision.PosedHands(
+                collision.posed_primitives(hand, free.q_preshape[chunk], free.wrist[chunk]),
+                centers[chunk],
+                radii,
+            )
             approach = free.rotation[chunk, :, 0]
             corridor_hit = collision.corridor_hits(cs, posed, approach, opts.approach_distance)
             clock.lap("collision")

@@ -323,7 +323,11 @@ def _attempt(
     )
     t2 = time.perf_counter()
     plate.ranking = result.models["ranking"] or ""
-    timing = {"plan_ms": (t2 - t1) * 1e3, "render_ms": (t1 - t0) * 1e3, "num_points": len(cloud.points)}
+    timing = {
+        "plan_ms": (t2 - t1) * 1e3,
+        "render_ms": (t1 - t0) * 1e3,
+        "num_points": len(cloud.points),
+    }
     g = result.grasps
     if len(g) == 0:
         return Attempt(plate_index, k, -1, False, False, "no_grasp", **timing)
@@ -378,8 +382,13 @@ _WORKER: dict = {}  # per process: the policy's planner, hand and object pool
 def _init_worker(policy: Policy, objects: ObjectSource) -> None:
     from multigrasp.service.planner import Planner
 
+    planner = _WORKER.get("planner") or Planner()  # the planner holds no per-policy state
     _WORKER.update(
-        policy=policy, planner=Planner(), hand=get_hand(policy.hand), objects=objects.load()
+        policy=policy,
+        source=objects,
+        planner=planner,
+        hand=get_hand(policy.hand),
+        objects=objects.load(),
     )
 
 
@@ -425,7 +434,7 @@ class PlateRunner:
                 initializer=_init_worker,
                 initargs=(self.policy, self.objects),
             )
-        elif not _WORKER or _WORKER.get("policy") != self.policy:
+        elif (_WORKER.get("policy"), _WORKER.get("source")) != (self.policy, self.objects):
             _init_worker(self.policy, self.objects)
         return self
 

@@ -1,0 +1,419 @@
+"""Training of the decision model from the trial store (DESIGN §7, §12; the paper's training).
+
+A hand's trials are read from the SQLite store, sorted by ``trial_id`` (so the split does not
+depend on insertion order), and split by a seeded permutation into a held-out evaluation set
+(500 trials, or 10 % when fewer than 1000 are stored, as in the paper) and the training set.
+``limit`` trains on a seeded random subset of the training set (the learning curve).
+
+The model is fitted with Adam, batch 128, 20 epochs, step learning-rate decay (×0.1 after
+epochs 12 and 16) and masked binary cross-entropy on the one tried cell per trial. Everything
+random (init, split, subset, shuffles) derives from ``seed``, and deterministic algorithms are
+on during the fit, so the same seed, data and thread count give bit-identical weights.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shlex
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from multigrasp.errors import MultigraspError
+from multigrasp.models.decision import DecisionModel, masked_bce, save_checkpoint
+
+#: Held-out trials when the store is large enough (the paper: 500 of 5000).
+DEFAULT_HOLDOUT = 500
+#: Below this many trials the held-out set is 10 % instead of DEFAULT_HOLDOUT.
+SMALL_STORE = 1000
+
+
+class TrainingDataError(MultigraspError):
+    """The trial store cannot train this hand's model: no trials, or A/D/C that do not match."""
+
+    code = "training_data"
+    status = 422
+
+
+@dataclass
+class TrainConfig:
+    """Hyper-parameters of one fit (defaults: the paper's).
+
+    Attributes:
+        epochs: passes over the training set.
+        batch_size: trials per step (Z in the paper).
+        lr: initial Adam learning rate.
+        milestones: epochs after which the learning rate is multiplied by ``gamma``.
+        gamma: step decay factor.
+        hidden: width of the decision model's hidden layers.
+        seed: seeds init, split, subset and shuffles.
+        progress: show a tqdm bar with the running loss.
+    """
+
+    epochs: int = 20
+    batch_size: int = 128
+    lr: float = 1e-3
+    milestones: tuple[int, ...] = (12, 16)
+    gamma: float = 0.1
+    hidden: int = 256
+    seed: int = 0
+    progress: bool = True
+
+
+@dataclass
+class TrialSet:
+    """Trials as training arrays, sorted by trial id.
+
+    features (N,A,D,2) float32 (scores in [0,1], widths / max_width); a, d, c (N,) int64 tried
+    cell; success (N,) bool; trial_id (N,) str.
+    """
+
+    features: np.ndarray
+    a: np.ndarray
+    d: np.ndarray
+    c: np.ndarray
+    success: np.ndarray
+    trial_id: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.a)
+
+    def take(self, idx: np.ndarray) -> TrialSet:
+        """The trials at ``idx`` (int array), in that order."""
+        return TrialSet(*(getattr(self, k)[idx] for k in self.__dataclass_fields__))
+
+    def sha256(self) -> str:
+        """Content hash: features bytes + tried cells + labels, in order."""
+        h = hashlib.sha256()
+        h.update(np.ascontiguousarray(self.features, "<f4").tobytes())
+        for arr in (self.a, self.d, self.c):
+            h.update(np.ascontiguousarray(arr, "<i8").tobytes())
+        h.update(np.ascontiguousarray(self.success, np.uint8).tobytes())
+        return h.hexdigest()
+
+    def ids_sha256(self) -> str:
+        """Hash of the sorted trial ids (which trials, independent of their content)."""
+        return hashlib.sha256("\n".join(sorted(self.trial_id.tolist())).encode()).hexdigest()
+
+    def base_rate(self) -> float:
+        """Fraction of successful trials (NaN when empty)."""
+        return float(self.success.mean()) if len(self) else float("nan")
+
+
+@dataclass(frozen=True)
+class Dims:
+    """The decision model's shape for a hand: A angles, D depths, C grasp types."""
+
+    num_angles: int
+    num_depths: int
+    num_types: int
+
+
+def hand_dims(hand: str) -> Dims:
+    """A, D of the planner's representation and C of the shipped hand ``hand``.
+
+    These are what :class:`~multigrasp.service.planner.Planner` passes to ``load_checkpoint``,
+    so a model trained with them loads in the planner.
+
+    Raises:
+        UnknownHandError: ``hand`` is not a shipped profile.
+    """
+    from multigrasp.hands.hand import get_hand
+    from multigrasp.models.representation.analytic import AnalyticRepresentation
+
+    rep = AnalyticRepresentation()
+    return Dims(rep.num_angles, len(rep.depths), len(get_hand(hand).grasp_types))
+
+
+def load_trials(path: str | Path, hand: str, dims: Dims) -> TrialSet:
+    """Every trial of ``hand`` in the store at ``path``, sorted by trial id, validated.
+
+    Raises:
+        TrainingDataError: no store file, no trials for the hand, or features / indices that
+            do not fit ``dims``.
+    """
+    from multigrasp.service.trials import TrialStore
+
+    path = Path(path)
+    if not path.is_file():
+        raise TrainingDataError(f"no trial store at {path}")
+    with TrialStore(path) as store:
+        if store.count(hand) == 0:
+            found = ", ".join(store.hands()) or "none"
+            raise TrainingDataError(
+                f"{path} has no trials for hand {hand!r} (hands with trials: {found})"
+            )
+        try:
+            raw = store.read(hand)
+        except ValueError as exc:  # mixed A/D within one hand
+            raise TrainingDataError(f"{path}: {exc}") from exc
+    A, D = raw.features.shape[1:3]
+    if (A, D) != (dims.num_angles, dims.num_depths):
+        raise TrainingDataError(
+            f"{path}: {hand} trials have A×D = {A}×{D}, the decision model expects "
+            f"{dims.num_angles}×{dims.num_depths}"
+        )
+    for name, arr, bound in (("angle", raw.a, A), ("depth", raw.d, D), ("type", raw.c, None)):
+        bound = dims.num_types if bound is None else bound
+        if arr.min() < 0 or arr.max() >= bound:
+            raise TrainingDataError(
+                f"{path}: {hand} trials have {name} indices outside [0, {bound})"
+            )
+    if not np.isfinite(raw.features).all():
+        raise TrainingDataError(f"{path}: {hand} trials have non-finite features")
+    order = np.argsort(raw.trial_id, kind="stable")
+    return TrialSet(raw.features, raw.a, raw.d, raw.c, raw.success, raw.trial_id).take(order)
+
+
+def default_holdout(n: int) -> int:
+    """Held-out size for ``n`` trials: 500, or 10 % (at least 1) below 1000 trials."""
+    return DEFAULT_HOLDOUT if n >= SMALL_STORE else max(1, n // 10)
+
+
+def split(n: int, holdout: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Seeded split of ``range(n)`` into (train, held-out) index arrays (each sorted).
+
+    Raises:
+        TrainingDataError: ``holdout`` leaves no training trial or is negative.
+    """
+    if not 0 <= holdout < n:
+        raise TrainingDataError(f"holdout {holdout} must be in [0, {n}) for {n} trials")
+    # A stream of its own, so the split is the same whatever else the seed drives.
+    perm = np.random.default_rng([seed, 0x5B17]).permutation(n)
+    return np.sort(perm[holdout:]), np.sort(perm[:holdout])
+
+
+def subset(idx: np.ndarray, limit: int | None, seed: int) -> np.ndarray:
+    """A seeded random ``limit`` of ``idx`` (sorted); all of ``idx`` when ``limit`` is None.
+
+    Raises:
+        TrainingDataError: ``limit`` exceeds the available trials or is < 1.
+    """
+    if limit is None:
+        return idx
+    if not 1 <= limit <= len(idx):
+        raise TrainingDataError(f"--limit {limit} must be in [1, {len(idx)}] training trials")
+    return np.sort(np.random.default_rng([seed, 0x11A1]).choice(idx, limit, replace=False))
+
+
+@contextmanager
+def _deterministic(seed: int) -> Iterator[torch.Generator]:
+    """Seeded torch state and deterministic algorithms, restored afterwards (the planner and
+    tests share the process). Yields a generator for the shuffles."""
+    was = torch.are_deterministic_algorithms_enabled()
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        torch.use_deterministic_algorithms(True)
+        try:
+            yield torch.Generator().manual_seed(seed + 1)
+        finally:
+            torch.use_deterministic_algorithms(was)
+
+
+@dataclass
+class FitResult:
+    """What :func:`fit` returns: the model (eval mode), per-epoch mean training loss and time."""
+
+    model: DecisionModel
+    epoch_loss: list[float] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+def fit(data: TrialSet, dims: Dims, cfg: TrainConfig) -> FitResult:
+    """Train a fresh :class:`DecisionModel` on ``data``.
+
+    Args:
+        data: training trials (N ≥ 1).
+        dims: A, D, C of the model.
+        cfg: hyper-parameters and seed.
+
+    Returns:
+        The fitted model in eval mode with its loss history and wall time (s).
+    """
+    start = time.perf_counter()
+    feats = torch.from_numpy(np.ascontiguousarray(data.features, np.float32))
+    a, d, c = (torch.from_numpy(x.astype(np.int64)) for x in (data.a, data.d, data.c))
+    y = torch.from_numpy(data.success.astype(np.float32))
+    n = len(data)
+    steps = -(-n // cfg.batch_size)
+    history: list[float] = []
+    with _deterministic(cfg.seed) as gen:
+        model = DecisionModel(dims.num_angles, dims.num_depths, dims.num_types, cfg.hidden)
+        opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+        sched = torch.optim.lr_scheduler.MultiStepLR(opt, list(cfg.milestones), cfg.gamma)
+        model.train()
+        with _progress(cfg.epochs * steps, cfg.progress) as bar:
+            for epoch in range(cfg.epochs):
+                perm = torch.randperm(n, generator=gen)
+                total = 0.0
+                for lo in range(0, n, cfg.batch_size):
+                    b = perm[lo : lo + cfg.batch_size]
+                    loss = masked_bce(model(feats[b]), a[b], d[b], c[b], y[b])
+                    opt.zero_grad(set_to_none=True)
+                    loss.backward()
+                    opt.step()
+                    total += loss.item() * len(b)
+                    bar.update(1)
+                history.append(total / n)
+                bar.set_postfix(epoch=epoch + 1, loss=f"{history[-1]:.4f}", lr=sched.get_last_lr()[0])
+                sched.step()
+    model.eval()
+    return FitResult(model, history, time.perf_counter() - start)
+
+
+@contextmanager
+def _progress(total: int, enabled: bool):
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc="train", unit="step", disable=not enabled, leave=False)
+    try:
+        yield bar
+    finally:
+        bar.close()
+
+
+@dataclass
+class TrainReport:
+    """What :func:`train` did: the card it wrote (or would write) and the fit."""
+
+    card: dict
+    fit: FitResult
+    out: Path | None
+
+
+def train(
+    trials: str | Path,
+    hand: str,
+    cfg: TrainConfig,
+    out: str | Path | None,
+    holdout: int | None = None,
+    limit: int | None = None,
+    command: str | None = None,
+) -> TrainReport:
+    """Read, split, fit, evaluate on the held-out trials, and write the checkpoint.
+
+    Args:
+        trials: SQLite trial store path.
+        hand: shipped hand profile name.
+        cfg: hyper-parameters (``cfg.seed`` also fixes the split and the ``limit`` subset).
+        out: checkpoint directory (``model.safetensors`` + ``model_card.json``); None: no write.
+        holdout: held-out trials; None → :func:`default_holdout`.
+        limit: train on a seeded random subset of this many training trials.
+        command: the command line recorded in the card.
+
+    Returns:
+        TrainReport with the model card (training data hash/size, held-out metrics, ...).
+    """
+    from multigrasp.models.evaluate import evaluate_model
+
+    dims = hand_dims(hand)
+    data = load_trials(trials, hand, dims)
+    n_hold = default_holdout(len(data)) if holdout is None else holdout
+    train_idx, hold_idx = split(len(data), n_hold, cfg.seed)
+    train_idx = subset(train_idx, limit, cfg.seed)
+    train_set, hold_set = data.take(train_idx), data.take(hold_idx)
+    result = fit(train_set, dims, cfg)
+    metrics = evaluate_model(result.model, hold_set) if len(hold_set) else {}
+    card = {
+        "hand": hand,
+        "representation": "analytic-v1",
+        "training_data": {
+            "store": str(Path(trials).resolve()),
+            "size": len(train_set),
+            "sha256": train_set.sha256(),
+            "trial_ids_sha256": train_set.ids_sha256(),
+            "base_rate": train_set.base_rate(),
+            "store_trials": len(data),
+            "limit": limit,
+        },
+        "holdout": {
+            "size": len(hold_set),
+            "sha256": hold_set.sha256(),
+            "trial_ids_sha256": hold_set.ids_sha256(),
+            "seed": cfg.seed,
+        },
+        "metrics": metrics,
+        "training": {
+            **{k: v for k, v in asdict(cfg).items() if k != "progress"},
+            "milestones": list(cfg.milestones),
+            "optimizer": "adam",
+            "loss": "masked_bce",
+            "final_loss": result.epoch_loss[-1] if result.epoch_loss else None,
+            "seconds": round(result.seconds, 3),
+            "torch": torch.__version__,
+            "torch_threads": torch.get_num_threads(),
+        },
+        "seed": cfg.seed,
+        "epochs": cfg.epochs,
+        "command": command or _command(trials, hand, cfg, out, holdout, limit),
+    }
+    written = save_checkpoint(result.model, out, card) if out is not None else None
+    return TrainReport(card, result, written)
+
+
+def _command(trials, hand, cfg: TrainConfig, out, holdout, limit) -> str:
+    """The equivalent ``multigrasp train`` command line (every option explicit)."""
+    argv = ["multigrasp", "train", "--trials", str(trials), "--hand", hand]
+    argv += ["--epochs", str(cfg.epochs), "--batch", str(cfg.batch_size), "--lr", str(cfg.lr)]
+    argv += ["--hidden", str(cfg.hidden), "--seed", str(cfg.seed)]
+    if holdout is not None:
+        argv += ["--holdout", str(holdout)]
+    if limit is not None:
+        argv += ["--limit", str(limit)]
+    if out is not None:
+        argv += ["--out", str(out)]
+    return shlex.join(argv)
+
+
+def write_synthetic_trials(
+    path: str | Path, n: int, hand: str = "inspire", seed: int = 0, noise: float = 0.1
+) -> float:
+    """Write ``n`` synthetic trials with a planted, learnable success rule (tests, benches).
+
+    Features are random representations; the tried cell is random; the grasp succeeds when
+    the tried cell's antipodal score is high and its width suits the type (each type prefers a
+    width in [0.15, 0.85]); then ``noise`` of the labels are flipped. This is no substitute
+    for simulator or robot data: it checks that training learns what the input carries.
+
+    Args:
+        path: SQLite store (created; appended to if it exists).
+        n: trials to write.
+        hand: the hand (its A, D, C come from :func:`hand_dims`).
+        seed: everything random derives from it.
+        noise: fraction of labels flipped (caps the achievable accuracy at 1 - noise).
+
+    Returns:
+        The success rate of the written trials.
+    """
+    from multigrasp.service.trials import Trial, TrialStore
+
+    dims = hand_dims(hand)
+    A, D, C = dims.num_angles, dims.num_depths, dims.num_types
+    rng = np.random.default_rng(seed)
+    feats = rng.uniform(0, 1, (n, A, D, 2)).astype(np.float32)
+    a, d, c = rng.integers(0, A, n), rng.integers(0, D, n), rng.integers(0, C, n)
+    prefer = np.linspace(0.15, 0.85, C)[np.random.default_rng(seed + 1).permutation(C)]
+    cell = feats[np.arange(n), a, d]
+    ok = (cell[:, 0] > 0.35) & (np.abs(cell[:, 1] - prefer[c]) < 0.3)
+    success = ok ^ (rng.uniform(0, 1, n) < noise)
+    with TrialStore(path) as store:
+        for i in range(n):
+            store.insert(
+                Trial(
+                    hand=hand,
+                    representation=feats[i],
+                    angle_index=int(a[i]),
+                    depth_index=int(d[i]),
+                    grasp_type_index=int(c[i]),
+                    success=bool(success[i]),
+                    source="synthetic",
+                    trial_id=f"syn-{hand}-s{seed}-{i:06d}",
+                    metadata={"synthetic": True, "seed": seed},
+                )
+            )
+    return float(success.mean())

@@ -1,0 +1,198 @@
+"""Simulated data collection (``multigrasp sim collect``): the paper's exploration policy on
+many plates, every executed trial written to the SQLite trial store (DESIGN §12).
+
+Plates ``0, 1, 2, ...`` of a run are cleared in order of index (``sim.clearing``) until ``N``
+trials are written. Each trial's ``trial_id`` is a pure function of the run and its place in it,
+``sim-<hand>-<objects>-s<seed>-p<plate>-t<trial>`` (``trial`` counts executed grasps on the
+plate), and a plate's trials are a pure function of ``(seed, plate)``. So:
+
+* resuming after a kill re-clears only plates whose trials are not all stored; re-inserting a
+  stored trial is a no-op in the store (same id, same content), so nothing is written twice and
+  nothing is lost;
+* the trials of a run with ``N`` are the first ``N`` trials in plate order, whether written in
+  one go or in several interrupted ones;
+* a plate's trials carry ``plate_trials`` (how many it has), so a plate is complete iff its
+  first and its last trial are stored (the parent writes a plate's trials in order).
+
+Plates with no executed trial (the planner found nothing) are not recorded and are re-cleared
+on a resume; that costs time, never data.
+
+Worker processes clear plates; only the parent writes to the store, so there is one writer.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from multigrasp.service.trials import Trial, TrialStore
+
+from .clearing import Attempt, ObjectSource, Plate, PlateRunner, Policy
+
+__all__ = ["CollectStats", "collect", "trial_id", "trial_of"]
+
+#: plates in a row without a single executed trial after which collection gives up
+MAX_EMPTY_PLATES = 50
+
+
+@dataclass
+class CollectStats:
+    """What one ``collect`` call did.
+
+    Attributes:
+        trials: trials of the run now in the store (<= the requested N).
+        written: trials this call inserted; present: trials found already stored.
+        successes: successful trials among ``trials`` that this call saw (written or present
+            in plates it re-cleared), i.e. the running success of the call.
+        plates_cleared: plates cleared by this call; plates_skipped: complete plates skipped.
+        wall_s: wall-clock seconds; trials_per_s: cleared trials (written or re-cleared) / s.
+    """
+
+    trials: int = 0
+    written: int = 0
+    present: int = 0
+    successes: int = 0
+    seen: int = 0
+    plates_cleared: int = 0
+    plates_skipped: int = 0
+    wall_s: float = 0.0
+
+    @property
+    def trials_per_s(self) -> float:
+        return self.seen / self.wall_s if self.wall_s > 0 else 0.0
+
+
+def trial_id(hand: str, objects_tag: str, seed: int, plate: int, trial: int) -> str:
+    """The deterministic id of trial ``trial`` of plate ``plate`` of a run."""
+    return f"sim-{hand}-{objects_tag}-s{int(seed)}-p{int(plate)}-t{int(trial)}"
+
+
+def trial_of(att: Attempt, plate: Plate, policy: Policy, objects_tag: str, seed: int) -> Trial:
+    """The store row of an executed attempt. Metadata holds only reproducible values (no wall
+    times), so a re-cleared plate yields byte-identical rows and a resumed insert is a no-op."""
+    n = sum(a.executed for a in plate.attempts)
+    return Trial(
+        hand=policy.hand,
+        representation=att.features,
+        angle_index=att.a,
+        depth_index=att.d,
+        grasp_type_index=att.c,
+        success=att.success,
+        source="sim",
+        trial_id=trial_id(policy.hand, objects_tag, seed, plate.index, att.trial),
+        metadata={
+            "policy": policy.name,
+            "hand": policy.hand,
+            "objects": objects_tag,
+            "seed": int(seed),
+            "scene_index": plate.index,
+            "scene_seed": plate.scene_seed,
+            "num_objects": plate.num_objects,
+            "attempt": att.attempt,
+            "trial": att.trial,
+            "plate_trials": n,
+            "object_id": att.target,
+            "object_name": att.target_name,
+            "category": att.target_category,
+            "held_index": att.held,
+            "reason": att.reason,
+            "score": round(att.score, 6),
+            "sim_time": round(att.sim_time, 6),
+        },
+    )
+
+
+def _stored_plate(store: TrialStore, ids: Callable[[int, int], str], plate: int) -> int | None:
+    """Trials of a completely stored plate, or None if it is not (completely) stored."""
+    first = store.get(ids(plate, 0))
+    if first is None:
+        return None
+    n = int(first.metadata.get("plate_trials", 0))
+    if n < 1 or (n > 1 and store.get(ids(plate, n - 1)) is None):
+        return None
+    return n
+
+
+def collect(
+    out: str,
+    trials: int,
+    seed: int = 0,
+    hand: str = "inspire",
+    objects: str = "builtin",
+    workers: int = 2,
+    progress: bool = True,
+    on_trial: Callable[[Trial, bool], None] | None = None,
+) -> CollectStats:
+    """Collect the first ``trials`` trials of run ``seed`` into the store at ``out``.
+
+    Args:
+        out: SQLite trial store path (created if missing).
+        trials: N, the run's trial count to reach.
+        seed: the run's seed (plate i's scene comes from ``plate_seed(seed, i)``).
+        hand: shipped hand profile executing the exploration policy.
+        objects: ``"builtin"`` or a folder of OBJ/URDF meshes.
+        workers: processes clearing plates (1: in this process).
+        progress: show a tqdm bar (trials/s, running success).
+        on_trial: called after each trial is handled with (trial, created) (tests use it to
+            simulate a kill).
+
+    Returns:
+        ``CollectStats``.
+    """
+    from tqdm import tqdm
+
+    policy = Policy("explore", hand, "explore")
+    src = ObjectSource(objects)
+    tag = src.tag
+    stats = CollectStats()
+    t0 = time.perf_counter()
+
+    def ids(plate: int, trial: int) -> str:
+        return trial_id(hand, tag, seed, plate, trial)
+
+    bar = tqdm(total=trials, unit="trial", disable=not progress, dynamic_ncols=True)
+    with TrialStore(out) as store, PlateRunner(seed, policy, src, workers) as runner:
+        pending: deque = deque()
+        next_plate, empty_run = 0, 0
+        while stats.trials < trials:
+            while len(pending) < runner.window:
+                n = _stored_plate(store, ids, next_plate)
+                pending.append((next_plate, n if n is not None else runner.submit(next_plate)))
+                next_plate += 1
+            index, job = pending.popleft()
+            if isinstance(job, int):  # complete in the store: count it, clear nothing
+                k = min(job, trials - stats.trials)
+                stats.trials += k
+                stats.present += k
+                stats.plates_skipped += 1
+                bar.update(k)
+                continue
+            plate: Plate = job.result()
+            stats.plates_cleared += 1
+            done = [a for a in plate.attempts if a.executed]
+            empty_run = 0 if done else empty_run + 1
+            if empty_run >= MAX_EMPTY_PLATES:
+                raise RuntimeError(f"{MAX_EMPTY_PLATES} plates in a row without a grasp")
+            for att in done[: trials - stats.trials]:
+                trial = trial_of(att, plate, policy, tag, seed)
+                _, created = store.insert(trial)
+                stats.trials += 1
+                stats.seen += 1
+                stats.written += int(created)
+                stats.present += int(not created)
+                stats.successes += int(att.success)
+                stats.wall_s = time.perf_counter() - t0
+                bar.update(1)
+                bar.set_postfix(
+                    success=f"{stats.successes / stats.seen:.0%}", plate=index, refresh=False
+                )
+                if on_trial is not None:
+                    on_trial(trial, created)
+        for _, job in pending:
+            if not isinstance(job, int):
+                job.cancel()
+    bar.close()
+    stats.wall_s = time.perf_counter() - t0
+    return stats
