@@ -260,7 +260,9 @@ def fit(data: TrialSet, dims: Dims, cfg: TrainConfig) -> FitResult:
                     total += loss.item() * len(b)
                     bar.update(1)
                 history.append(total / n)
-                bar.set_postfix(epoch=epoch + 1, loss=f"{history[-1]:.4f}", lr=sched.get_last_lr()[0])
+                bar.set_postfix(
+                    epoch=epoch + 1, loss=f"{history[-1]:.4f}", lr=sched.get_last_lr()[0]
+                )
                 sched.step()
     model.eval()
     return FitResult(model, history, time.perf_counter() - start)
@@ -371,14 +373,22 @@ def _command(trials, hand, cfg: TrainConfig, out, holdout, limit) -> str:
 
 
 def write_synthetic_trials(
-    path: str | Path, n: int, hand: str = "inspire", seed: int = 0, noise: float = 0.1
+    path: str | Path,
+    n: int,
+    hand: str = "inspire",
+    seed: int = 0,
+    noise: float = 0.1,
+    num_types: int | None = None,
 ) -> float:
     """Write ``n`` synthetic trials with a planted, learnable success rule (tests, benches).
 
-    Features are random representations; the tried cell is random; the grasp succeeds when
-    the tried cell's antipodal score is high and its width suits the type (each type prefers a
-    width in [0.15, 0.85]); then ``noise`` of the labels are flipped. This is no substitute
-    for simulator or robot data: it checks that training learns what the input carries.
+    Each seed gets a latent antipodal quality and width, and its A×D×2 features vary smoothly
+    around them (as real representations do across angles and depths). As in the paper's
+    collection, the tried (a, d) is the seed's best antipodal cell and the type is random; the
+    grasp succeeds when the tried cell's score is high enough and its width suits the type
+    (each type prefers a width in [0.15, 0.85]); then ``noise`` of the labels are flipped.
+    This is no substitute for simulator or robot data: it checks that training learns what
+    the input carries.
 
     Args:
         path: SQLite store (created; appended to if it exists).
@@ -386,6 +396,8 @@ def write_synthetic_trials(
         hand: the hand (its A, D, C come from :func:`hand_dims`).
         seed: everything random derives from it.
         noise: fraction of labels flipped (caps the achievable accuracy at 1 - noise).
+        num_types: try only the first this many types (fewer cells: learnable from fewer
+            trials, for fast tests); None tries all C.
 
     Returns:
         The success rate of the written trials.
@@ -395,11 +407,21 @@ def write_synthetic_trials(
     dims = hand_dims(hand)
     A, D, C = dims.num_angles, dims.num_depths, dims.num_types
     rng = np.random.default_rng(seed)
-    feats = rng.uniform(0, 1, (n, A, D, 2)).astype(np.float32)
-    a, d, c = rng.integers(0, A, n), rng.integers(0, D, n), rng.integers(0, C, n)
+    quality, width = rng.uniform(0, 1, (n, 1, 1)), rng.uniform(0.1, 0.9, (n, 1, 1))
+    phase = rng.uniform(0, 2 * np.pi, (n, 1, 1))
+    angle = 2 * np.pi * np.arange(A)[None, :, None] / A
+    depth = np.arange(D)[None, None, :] / max(D - 1, 1)
+    deeper = rng.uniform(0, 0.1, (n, 1, 1))  # how much the score drops with depth
+    noise_s, noise_w = rng.normal(0, 0.05, (n, A, D)), rng.normal(0, 0.03, (n, A, D))
+    scores = quality + 0.15 * np.cos(angle + phase) - deeper * depth + noise_s
+    widths = width * (1 + 0.1 * depth) + noise_w
+    feats = np.clip(np.stack([scores, widths], -1), 0, 1).astype(np.float32)
+    best = feats[..., 0].reshape(n, -1).argmax(axis=1)
+    a, d = best // D, best % D
+    c = rng.integers(0, num_types or C, n)
     prefer = np.linspace(0.15, 0.85, C)[np.random.default_rng(seed + 1).permutation(C)]
     cell = feats[np.arange(n), a, d]
-    ok = (cell[:, 0] > 0.35) & (np.abs(cell[:, 1] - prefer[c]) < 0.3)
+    ok = (cell[:, 0] > 0.4) & (np.abs(cell[:, 1] - prefer[c]) < 0.45)
     success = ok ^ (rng.uniform(0, 1, n) < noise)
     with TrialStore(path) as store:
         for i in range(n):

@@ -65,6 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan.set_defaults(func=_cmd_plan)
     _add_service_commands(sub)
     _add_sim_commands(sub)
+    _add_training_commands(sub)
     return parser
 
 
@@ -212,6 +213,114 @@ def _cmd_trials_export(args) -> int:
         print(f"multigrasp: error: {exc}", file=sys.stderr)
         return 2
     print(f"exported {n} trials to {args.out}", file=sys.stderr)
+    return 0
+
+
+def _add_training_commands(sub) -> None:
+    """`train`, `evaluate` and `learning-curve` (the decision model, DESIGN §7)."""
+    train = sub.add_parser("train", help="train a hand's decision model from the trial store")
+    train.add_argument("--trials", required=True, help="the trial store (SQLite)")
+    train.add_argument("--hand", default="inspire", help="shipped hand profile name")
+    train.add_argument("--epochs", type=int, default=20)
+    train.add_argument("--batch", type=int, default=128, help="trials per step")
+    train.add_argument("--lr", type=float, default=1e-3, help="initial Adam learning rate")
+    train.add_argument("--hidden", type=int, default=256, help="hidden layer width")
+    train.add_argument(
+        "--milestones", type=int, nargs="*", default=[12, 16], help="epochs of ×0.1 lr decay"
+    )
+    train.add_argument("--limit", type=int, default=None, help="train on N random trials")
+    train.add_argument("--seed", type=int, default=0, help="seeds split, subset, init, order")
+    train.add_argument(
+        "--holdout", type=int, default=None, help="held-out trials (500, or 10%% below 1000)"
+    )
+    train.add_argument("--out", required=True, help="checkpoint directory to write")
+    train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    train.set_defaults(func=_cmd_train)
+
+    ev = sub.add_parser("evaluate", help="held-out metrics of a decision-model checkpoint")
+    ev.add_argument("--trials", required=True, help="the trial store (SQLite)")
+    ev.add_argument("--hand", default="inspire")
+    ev.add_argument("--checkpoint", required=True, help="folder with model.safetensors + card")
+    ev.add_argument(
+        "--all", action="store_true", help="every trial of the store, not the card's held-out"
+    )
+    ev.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    ev.set_defaults(func=_cmd_evaluate)
+
+    lc = sub.add_parser("learning-curve", help="held-out accuracy vs. training size")
+    lc.add_argument("--trials", required=True, help="the trial store (SQLite)")
+    lc.add_argument("--hand", default="inspire")
+    lc.add_argument("--sizes", type=int, nargs="+", default=None, help="training sizes")
+    lc.add_argument("--repeats", type=int, default=3, help="random subsets per size")
+    lc.add_argument("--epochs", type=int, default=20)
+    lc.add_argument("--seed", type=int, default=0)
+    lc.add_argument("--holdout", type=int, default=None)
+    lc.add_argument("--png", default=None, help="also write the plot here")
+    lc.set_defaults(func=_cmd_learning_curve)
+
+
+def _cmd_train(args) -> int:
+    from multigrasp.models.evaluate import format_metrics
+    from multigrasp.models.train import TrainConfig, train
+
+    cfg = TrainConfig(
+        epochs=args.epochs,
+        batch_size=args.batch,
+        lr=args.lr,
+        milestones=tuple(args.milestones),
+        hidden=args.hidden,
+        seed=args.seed,
+        progress=not args.no_progress,
+    )
+    if min(cfg.epochs, cfg.batch_size, cfg.hidden) < 1 or not cfg.lr > 0:
+        print(
+            "multigrasp: error: --epochs, --batch, --hidden and --lr must be > 0", file=sys.stderr
+        )
+        return 2
+    report = train(args.trials, args.hand, cfg, args.out, holdout=args.holdout, limit=args.limit)
+    card = report.card
+    print(
+        f"trained {args.hand} on {card['training_data']['size']} trials in "
+        f"{report.fit.seconds:.1f} s (final loss {card['training']['final_loss']:.4f}); "
+        f"wrote {report.out}",
+        file=sys.stderr,
+    )
+    if card["metrics"]:
+        print(format_metrics(card["metrics"]))
+    return 0
+
+
+def _cmd_evaluate(args) -> int:
+    from multigrasp.models.evaluate import dumps, evaluate_checkpoint, format_metrics
+
+    m = evaluate_checkpoint(args.checkpoint, args.trials, args.hand, all_trials=args.all)
+    print(dumps(m) if args.json else format_metrics(m))
+    return 0
+
+
+def _cmd_learning_curve(args) -> int:
+    from multigrasp.models.evaluate import (
+        CURVE_HEADER,
+        CURVE_SIZES,
+        curve_rows,
+        learning_curve,
+        markdown_table,
+        plot_curve,
+    )
+    from multigrasp.models.train import TrainConfig
+
+    cfg = TrainConfig(epochs=args.epochs, seed=args.seed, progress=False)
+    sizes = tuple(args.sizes) if args.sizes else CURVE_SIZES
+    points, info = learning_curve(
+        args.trials, args.hand, cfg, sizes=sizes, repeats=args.repeats, holdout=args.holdout
+    )
+    print(markdown_table(CURVE_HEADER, curve_rows(points)))
+    print(
+        f"{info['n_train']} training / {info['n_holdout']} held-out trials; held-out base rate "
+        f"{100 * info['base_rate']:.1f} %"
+    )
+    if args.png:
+        print(f"wrote {plot_curve(points, args.png, base_rate=info['base_rate'])}", file=sys.stderr)
     return 0
 
 

@@ -34,6 +34,9 @@ from multigrasp.service.preprocess import SceneCloud, Workspace, preprocess, sel
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "models" / "weights"
 
 Mode = Literal["exploit", "explore"]
+#: Relative score given up per depth index short of the deepest under the antipodal prior:
+#: a tie-break, far below any real score step, that keeps scores in [0, 1].
+DEPTH_TIE_BREAK = 1e-4
 
 
 @dataclass
@@ -437,11 +440,15 @@ def _cell_scores(
     valid &= table.feasible(rep.widths, depth)
     if mode == "explore":
         # The paper's data-collection policy: a random allowed type per seed, its best cell by
-        # antipodal score.
+        # antipodal score. Scores saturate at 1 on many cells of a seed, so ties are broken at
+        # random: a first-index argmax would always pick angle 0 at the shallowest depth.
         types = rng.choice(np.flatnonzero(allowed), size=M)
         m = np.arange(M)
         cand = np.where(valid[m, :, :, types], rep.scores, 0.0)  # (M,A,D) for the drawn type
-        a, d = np.unravel_index(cand.reshape(M, -1).argmax(axis=1), (A, D))
+        best = cand.reshape(M, -1).max(axis=1)
+        tied = (cand >= best[:, None, None] - 1e-6) & (cand > 0)
+        pick = np.where(tied, rng.random(cand.shape), -1.0).reshape(M, -1).argmax(axis=1)
+        a, d = np.unravel_index(pick, (A, D))
         out = np.zeros((M, A, D, C), np.float32)
         out[m, a, d, types] = cand[m, a, d]
         return out
@@ -450,6 +457,8 @@ def _cell_scores(
     else:
         d_idx = np.broadcast_to(np.arange(D)[None, None, :], (M, A, D))
         score = rep.scores[..., None] * type_prior(hand, rep.widths, d_idx, D)
+        # Ties (saturated scores) go to the deeper cell: more of the fingers holds the object.
+        score = score * (1.0 - DEPTH_TIE_BREAK * (D - 1 - d_idx))[..., None]
     return np.where(valid, score, 0.0).astype(np.float32)
 
 

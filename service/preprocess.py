@@ -206,37 +206,41 @@ def fit_support_plane(
     threshold: float = 0.006,
     min_fraction: float = 0.15,
     max_tilt: float = np.deg2rad(25.0),
+    iterations: int = 256,
 ) -> np.ndarray | None:
     """The support plane [a,b,c,d] (unit normal toward the camera) or None.
 
-    points: (N,3) voxel points. RANSAC (Open3D) on a subsample for speed. With a known world up
-    the plane must be roughly horizontal, so a wall or a large box face is not taken for the
-    table. A plane holding fewer than `min_fraction` of the points is not a support (an object
-    held in a hand, a handover).
+    points: (N,3) voxel points. RANSAC on a subsample: `iterations` planes through random point
+    triples, scored all at once by their inlier counts. With a known world up only roughly
+    horizontal planes count, so a wall or a large box face is not taken for the table. A plane
+    holding fewer than `min_fraction` of the points is not a support (an object held in a hand,
+    a handover). Open3D's segment_plane is parallel and not reproducible from run to run, and
+    a planner must give the same answer for the same cloud and seed, so this is done here.
     """
     sample = points
-    if len(points) > 6000:
-        sample = points[rng.choice(len(points), 6000, replace=False)]
-    pcd = o3d.t.geometry.PointCloud(o3d.core.Tensor(np.ascontiguousarray(sample)))
-    remaining = pcd
-    for _ in range(3):
-        if len(remaining.point.positions) < 3 * MIN_POINTS:
-            return None
-        o3d.utility.random.seed(int(rng.integers(1 << 30)))
-        plane, inliers = remaining.segment_plane(
-            distance_threshold=threshold, ransac_n=3, num_iterations=200
-        )
-        plane = plane.numpy().astype(np.float64)
-        n_in = len(inliers.numpy())
-        if n_in < min_fraction * len(sample):
-            return None
-        plane /= np.linalg.norm(plane[:3])
-        if plane[:3] @ camera_position + plane[3] < 0:
-            plane = -plane
-        if up is None or np.arccos(np.clip(plane[:3] @ up, -1, 1)) <= max_tilt:
-            return _refine_plane(points, plane, threshold)
-        remaining = remaining.select_by_index(inliers, invert=True)
-    return None
+    if len(points) > 4000:
+        sample = points[rng.choice(len(points), 4000, replace=False)]
+    if len(sample) < 3 * MIN_POINTS:
+        return None
+    p = sample.astype(np.float64)
+    tri = p[rng.integers(0, len(p), (iterations, 3))]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    length = np.linalg.norm(normal, axis=1)
+    ok = length > 1e-9
+    normal = normal / np.maximum(length, 1e-12)[:, None]
+    offset = -np.einsum("ij,ij->i", normal, tri[:, 0])
+    if up is not None:
+        ok &= np.abs(normal @ up) >= np.cos(max_tilt)
+    counts = (np.abs(p @ normal.T + offset) < threshold).sum(axis=0)
+    counts[~ok] = -1
+    best = int(np.argmax(counts))
+    if counts[best] < min_fraction * len(sample):
+        return None
+    plane = np.concatenate([normal[best], [offset[best]]])
+    if plane[:3] @ camera_position + plane[3] < 0:
+        plane = -plane
+    # Two least-squares refits: the inlier set settles, so nearby RANSAC picks converge.
+    return _refine_plane(points, _refine_plane(points, plane, threshold), threshold)
 
 
 def _refine_plane(points: np.ndarray, plane: np.ndarray, threshold: float) -> np.ndarray:

@@ -26,6 +26,7 @@ Units: metres, seconds; ``plan_ms``/``render_ms`` in milliseconds (wall clock).
 from __future__ import annotations
 
 import hashlib
+import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -376,6 +377,7 @@ def _drop_fallen(world: SimWorld) -> int:
 # ---------------------------------------------------------------------------------------------
 # running plates in worker processes
 
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 _WORKER: dict = {}  # per process: the policy's planner, hand and object pool
 
 
@@ -428,12 +430,24 @@ class PlateRunner:
             import multiprocessing as mp
             from concurrent.futures import ProcessPoolExecutor
 
-            self._pool = ProcessPoolExecutor(
-                self.workers,
-                mp_context=mp.get_context("spawn"),
-                initializer=_init_worker,
-                initargs=(self.policy, self.objects),
-            )
+            # One thread per worker: the workers already fill the cores, and BLAS/OpenMP
+            # thread pools on top only oversubscribe them. Spawned children read these at start.
+            saved = {k: os.environ.get(k) for k in _THREAD_VARS}
+            os.environ.update(dict.fromkeys(_THREAD_VARS, "1"))
+            try:
+                self._pool = ProcessPoolExecutor(
+                    self.workers,
+                    mp_context=mp.get_context("spawn"),
+                    initializer=_init_worker,
+                    initargs=(self.policy, self.objects),
+                )
+                self._pool.submit(int).result()  # start the workers while the variables hold
+            finally:
+                for k, v in saved.items():
+                    if v is None:
+                        os.environ.pop(k, None)
+                    else:
+                        os.environ[k] = v
         elif (_WORKER.get("policy"), _WORKER.get("source")) != (self.policy, self.objects):
             _init_worker(self.policy, self.objects)
         return self

@@ -11,8 +11,14 @@ plate), and a plate's trials are a pure function of ``(seed, plate)``. So:
   nothing is lost;
 * the trials of a run with ``N`` are the first ``N`` trials in plate order, whether written in
   one go or in several interrupted ones;
-* a plate's trials carry ``plate_trials`` (how many it has), so a plate is complete iff its
-  first and its last trial are stored (the parent writes a plate's trials in order).
+* a plate's trials carry ``plate_trials`` (how many it has), and the parent writes a plate's
+  trials in order, so the stored prefix of a plate tells whether it is complete, or holds as
+  many trials as a smaller N needs; only other plates are cleared again.
+
+If a re-cleared plate diverges from its stored trials (the planner is not guaranteed to be
+bit-reproducible across processes: rare last-bit differences in its plane fit can change a
+grasp), the stored trials win and only the missing ids are written: still nothing twice and
+nothing lost, and ``CollectStats.diverged`` counts them.
 
 Plates with no executed trial (the planner found nothing) are not recorded and are re-cleared
 on a resume; that costs time, never data.
@@ -46,6 +52,9 @@ class CollectStats:
         written: trials this call inserted; present: trials found already stored.
         successes: successful trials among ``trials`` that this call saw (written or present
             in plates it re-cleared), i.e. the running success of the call.
+        seen: trials this call cleared (written or re-cleared).
+        diverged: re-cleared trials whose content differed from the stored one (kept as
+            stored). Should be 0; the planner is not always bit-reproducible (see module doc).
         plates_cleared: plates cleared by this call; plates_skipped: complete plates skipped.
         wall_s: wall-clock seconds; trials_per_s: cleared trials (written or re-cleared) / s.
     """
@@ -55,6 +64,7 @@ class CollectStats:
     present: int = 0
     successes: int = 0
     seen: int = 0
+    diverged: int = 0
     plates_cleared: int = 0
     plates_skipped: int = 0
     wall_s: float = 0.0
@@ -104,15 +114,18 @@ def trial_of(att: Attempt, plate: Plate, policy: Policy, objects_tag: str, seed:
     )
 
 
-def _stored_plate(store: TrialStore, ids: Callable[[int, int], str], plate: int) -> int | None:
-    """Trials of a completely stored plate, or None if it is not (completely) stored."""
+def _stored_plate(
+    store: TrialStore, ids: Callable[[int, int], str], plate: int
+) -> tuple[int, bool]:
+    """(k, complete): the plate's trials 0..k-1 are stored, and they are all of its trials."""
     first = store.get(ids(plate, 0))
     if first is None:
-        return None
+        return 0, False
     n = int(first.metadata.get("plate_trials", 0))
-    if n < 1 or (n > 1 and store.get(ids(plate, n - 1)) is None):
-        return None
-    return n
+    k = 1
+    while k < n and store.get(ids(plate, k)) is not None:
+        k += 1
+    return k, k == n
 
 
 def collect(
@@ -158,12 +171,15 @@ def collect(
         next_plate, empty_run = 0, 0
         while stats.trials < trials:
             while len(pending) < runner.window:
-                n = _stored_plate(store, ids, next_plate)
-                pending.append((next_plate, n if n is not None else runner.submit(next_plate)))
+                k, complete = _stored_plate(store, ids, next_plate)
+                pending.append((next_plate, k, None if complete else runner.submit(next_plate)))
                 next_plate += 1
-            index, job = pending.popleft()
-            if isinstance(job, int):  # complete in the store: count it, clear nothing
-                k = min(job, trials - stats.trials)
+            index, k, job = pending.popleft()
+            if job is None or k >= trials - stats.trials:
+                # stored (completely, or as far as this N needs): count it, clear nothing
+                if job is not None:
+                    job.cancel()
+                k = min(k, trials - stats.trials)
                 stats.trials += k
                 stats.present += k
                 stats.plates_skipped += 1
@@ -177,7 +193,12 @@ def collect(
                 raise RuntimeError(f"{MAX_EMPTY_PLATES} plates in a row without a grasp")
             for att in done[: trials - stats.trials]:
                 trial = trial_of(att, plate, policy, tag, seed)
-                _, created = store.insert(trial)
+                old = store.get(trial.trial_id)
+                if old is None:
+                    _, created = store.insert(trial)
+                else:  # already stored: the stored trial wins (see ``diverged``)
+                    created = False
+                    stats.diverged += int(old._content() != trial._content())
                 stats.trials += 1
                 stats.seen += 1
                 stats.written += int(created)
@@ -190,8 +211,8 @@ def collect(
                 )
                 if on_trial is not None:
                     on_trial(trial, created)
-        for _, job in pending:
-            if not isinstance(job, int):
+        for _, _, job in pending:
+            if job is not None:
                 job.cancel()
     bar.close()
     stats.wall_s = time.perf_counter() - t0

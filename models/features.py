@@ -1,0 +1,100 @@
+"""Raw-point features for the representation ablation (the paper's "Point-features" baseline).
+
+The ablation feeds the same decision model a learnt embedding of the seed's raw local points
+instead of the structured circular antipodal representation. A tiny PointNet (shared per-point
+MLP, max-pool, linear) maps the seed's K nearest points in the grasp frame (K×3) to an
+A×D×2-shaped tensor, so :class:`~multigrasp.models.decision.DecisionModel` is reused as is and
+only the input differs.
+
+The trial store does not hold neighbourhoods yet. Data collection would store, per trial, the
+seed's K = 256 nearest scene points in the seed's grasp frame (x along the approach, y along
+the closing direction of angle 0, so all A angles are read off one cloud; units metres /
+max_width) as ``metadata["neighbourhood"]``, a base64 float16 (K,3) blob (~2 KB per trial)
+written by :func:`pack_neighbourhood` (from :func:`grasp_frame_neighbourhood`) and read by
+:func:`unpack_neighbourhood`; plus the grasp frame itself (``metadata["grasp_frame"]``, 3×3
+rotation and centre) so neighbourhoods can be recomputed from the stored scene clouds.
+"""
+
+from __future__ import annotations
+
+import base64
+
+import numpy as np
+import torch
+from torch import nn
+
+from multigrasp.models.decision import DecisionModel
+
+#: Points per neighbourhood the collection would store.
+NEIGHBOURS = 256
+
+
+def grasp_frame_neighbourhood(
+    points: np.ndarray,
+    center: np.ndarray,
+    rotation: np.ndarray,
+    max_width: float,
+    k: int = NEIGHBOURS,
+) -> np.ndarray:
+    """The ``k`` scene points nearest the seed, in the seed's grasp frame, scaled.
+
+    Args:
+        points: (N,3) scene points, metres (any frame shared with ``center``/``rotation``).
+        center: (3,) grasp point, metres.
+        rotation: (3,3) grasp frame (columns: approach, closing at angle 0, their cross).
+        max_width: the hand's widest opening, metres (the scale of the representation widths).
+        k: neighbours; fewer points are padded by repeating the nearest one.
+
+    Returns:
+        (k,3) float32, grasp-frame coordinates / max_width, nearest first.
+    """
+    rel = np.asarray(points, np.float64) - np.asarray(center, np.float64)
+    order = np.argsort(np.einsum("ij,ij->i", rel, rel), kind="stable")[:k]
+    local = rel[order] @ np.asarray(rotation, np.float64) / max_width
+    if len(local) < k:  # padding with the nearest point leaves the max-pool unchanged
+        local = np.concatenate([local, np.repeat(local[:1], k - len(local), axis=0)])
+    return local.astype(np.float32)
+
+
+def pack_neighbourhood(local: np.ndarray) -> str:
+    """(K,3) neighbourhood → base64 little-endian float16 (the trial-metadata blob)."""
+    return base64.b64encode(np.asarray(local, "<f2").tobytes()).decode("ascii")
+
+
+def unpack_neighbourhood(blob: str) -> np.ndarray:
+    """Inverse of :func:`pack_neighbourhood`: (K,3) float32."""
+    return np.frombuffer(base64.b64decode(blob), "<f2").reshape(-1, 3).astype(np.float32)
+
+
+class PointFeatureEncoder(nn.Module):
+    """Tiny PointNet: (B,K,3) local points → (B,A,D,2) features in [0,1].
+
+    Per-point MLP 3→64→128 (shared weights, ReLU), max-pool over the K points (order
+    invariant), linear 128→A·D·2 and a sigmoid, so the output has the representation's shape
+    and range.
+    """
+
+    def __init__(self, num_angles: int, num_depths: int, width: int = 128):
+        super().__init__()
+        self.num_angles, self.num_depths = num_angles, num_depths
+        self.point_mlp = nn.Sequential(nn.Linear(3, 64), nn.ReLU(), nn.Linear(64, width), nn.ReLU())
+        self.out = nn.Linear(width, num_angles * num_depths * 2)
+
+    def forward(self, points: torch.Tensor) -> torch.Tensor:
+        """points: (B,K,3) float32 → (B,A,D,2) float32."""
+        pooled = self.point_mlp(points).amax(dim=1)
+        return torch.sigmoid(self.out(pooled)).reshape(-1, self.num_angles, self.num_depths, 2)
+
+
+class PointDecisionModel(nn.Module):
+    """The ablation's model: :class:`PointFeatureEncoder` then the unchanged decision model,
+    trained end to end with the same masked BCE on the tried cell."""
+
+    def __init__(self, num_angles: int, num_depths: int, num_types: int, hidden: int = 256):
+        super().__init__()
+        self.encoder = PointFeatureEncoder(num_angles, num_depths)
+        self.decision = DecisionModel(num_angles, num_depths, num_types, hidden)
+
+    def forward(self, points: torch.Tensor) -> torch.Tensor:
+        """points: (B,K,3) float32 → (B,A,D,C) logits."""
+        return self.decision(self.encoder(points))

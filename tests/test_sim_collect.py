@@ -1,0 +1,128 @@
+"""Simulated data collection and benchmark (multigrasp.sim.clearing / collect / bench): trials
+reach the store with the right shapes and fields, a rerun writes nothing, an interrupted run
+resumes to the same set, the bench JSON has its documented keys, and a seed fixes the outcomes.
+
+Run seed 1 is used throughout: its plates 0 and 1 hold one object each, so a few trials cost
+a few seconds.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from multigrasp.hands.hand import get_hand
+from multigrasp.service.cli import main
+from multigrasp.service.trials import TrialStore
+from multigrasp.sim.clearing import make_plate, plate_seed
+from multigrasp.sim.collect import collect, trial_id
+
+SEED, N = 1, 3
+
+
+def _rows(path) -> list[tuple]:
+    with TrialStore(path) as s:
+        t = s.read()
+    return sorted(
+        zip(t.trial_id.tolist(), t.success.tolist(), t.a.tolist(), t.d.tolist(), t.c.tolist(),
+            strict=True)
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def full(tmp_path_factory):
+    """An uninterrupted in-process run of N trials."""
+    db = tmp_path_factory.mktemp("full") / "trials.db"
+    stats = collect(str(db), N, seed=SEED, workers=1, progress=False)
+    return db, stats
+
+
+def test_plates_are_pure_functions_of_the_seed():
+    assert plate_seed(SEED, 0) == plate_seed(SEED, 0) != plate_seed(SEED, 1)
+    (s1, a), (s2, b) = make_plate(SEED, 2), make_plate(SEED, 2)
+    assert s1 == s2 and [o.name for o in a.objects] == [o.name for o in b.objects]
+    assert all(np.array_equal(p, q) for p, q in zip(a.poses, b.poses, strict=True))
+
+
+def test_collect_writes_trials_with_shapes_and_fields(full):
+    db, stats = full
+    assert stats.trials == stats.written == N and stats.present == 0
+    hand = get_hand("inspire")
+    with TrialStore(db) as s:
+        t = s.read("inspire")
+    assert len(t) == N
+    A, D = t.features.shape[1:3]
+    assert t.features.shape == (N, A, D, 2) and t.features.dtype == np.float32
+    assert np.isfinite(t.features).all() and A > 1 and D > 1
+    assert ((t.a >= 0) & (t.a < A)).all() and ((t.d >= 0) & (t.d < D)).all()
+    assert ((t.c >= 0) & (t.c < len(hand.grasp_types))).all()
+    assert set(t.source) == {"sim"} and set(t.hand) == {"inspire"}
+    for tid, meta in zip(t.trial_id, t.metadata, strict=True):
+        m = json.loads(meta)
+        for key in ("object_id", "object_name", "category", "scene_seed", "reason", "hand"):
+            assert key in m, key
+        assert m["hand"] == "inspire" and m["policy"] == "explore"
+        assert m["scene_seed"] == plate_seed(SEED, m["scene_index"])
+        assert tid == trial_id("inspire", "builtin", SEED, m["scene_index"], m["trial"])
+        assert (m["reason"] == "ok") == bool(t.success[list(t.trial_id).index(tid)])
+
+
+def test_second_run_writes_nothing(full):
+    db, _ = full
+    before = _rows(db)
+    again = collect(str(db), N, seed=SEED, workers=1, progress=False)
+    assert again.written == 0 and again.present == N and again.plates_cleared == 0
+    assert _rows(db) == before
+
+
+def test_kill_and_resume_gives_the_uninterrupted_set(full, tmp_path):
+    db = tmp_path / "resumed.db"
+
+    class Killed(Exception):
+        pass
+
+    def kill_after_one(trial, created):
+        raise Killed  # the process dies right after the first trial is committed
+
+    with pytest.raises(Killed):
+        collect(str(db), N, seed=SEED, workers=1, progress=False, on_trial=kill_after_one)
+    assert len(_rows(db)) == 1
+    small = collect(str(db), N - 1, seed=SEED, workers=1, progress=False)  # a smaller N
+    assert small.trials == N - 1
+    resumed = collect(str(db), N, seed=SEED, workers=1, progress=False)
+    assert resumed.trials == N and resumed.written + len(_rows(db)) - resumed.written == N
+    ids = [r[0] for r in _rows(db)]
+    assert ids == [r[0] for r in _rows(full[0])] and len(set(ids)) == N  # none twice or lost
+    assert _rows(db) == _rows(full[0])  # same outcomes (the planner is seeded per attempt)
+
+
+def test_two_workers_write_the_same_trials(full, tmp_path):
+    db = tmp_path / "pool.db"
+    stats = collect(str(db), N, seed=SEED, workers=2, progress=False)
+    assert stats.written == N
+    assert _rows(db) == _rows(full[0])
+
+
+def test_bench_json_has_the_documented_keys(tmp_path):
+    out = tmp_path / "bench.json"
+    args = ["sim", "bench", "--policy", "two-finger", "--scenes", "1", "--seed", str(SEED)]
+    assert main([*args, "--workers", "1", "--json", str(out)]) == 0
+    r = json.loads(out.read_text())
+    for key in ("policy", "success_rate", "trials", "successes", "per_category",
+                "picks_per_hour", "plan_ms_median"):  # fmt: skip
+        assert key in r, key
+    assert r["policy"] == "two-finger" and r["hand"] == "parallel_jaw"
+    assert r["ranking"] == "antipodal-prior"  # the parallel jaw ships no decision model
+    assert 0.0 <= r["success_rate"] <= 1.0 and r["trials"] >= 1
+    assert sum(c["trials"] for c in r["per_category"].values()) == r["trials"]
+    assert r["picks_per_hour"] >= 0 and r["plan_ms_median"] > 0
+
+
+def test_same_seed_same_outcomes():
+    from multigrasp.sim.bench import bench
+
+    keys = ("success_rate", "trials", "successes", "per_category", "reasons", "picked")
+    a, b = (bench("explore", scenes=2, seed=SEED, workers=1) for _ in range(2))
+    assert {k: a[k] for k in keys} == {k: b[k] for k in keys}

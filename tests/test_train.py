@@ -1,0 +1,215 @@
+"""Decision-model training and evaluation (DESIGN §7): learning, determinism, card, CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from multigrasp.models.decision import CARD_FILE, load_checkpoint
+from multigrasp.models.evaluate import auc, evaluate_checkpoint, learning_curve, plot_curve
+from multigrasp.models.train import (
+    TrainConfig,
+    TrainingDataError,
+    default_holdout,
+    hand_dims,
+    split,
+    subset,
+    train,
+)
+from multigrasp.service.cli import main as cli_main
+from multigrasp.service.trials import Trial, TrialStore
+
+HAND = "inspire"
+FAST = dict(epochs=20, batch_size=32, hidden=64, lr=3e-3, progress=False)
+
+
+def _write_rule_store(path, n: int = 400, seed: int = 0) -> None:
+    """Trials whose outcome is a simple rule of the features and the type: type 0 succeeds on
+    seeds with a high antipodal score, type 1 on wide seeds (base rate about 0.5)."""
+    dims = hand_dims(HAND)
+    A, D = dims.num_angles, dims.num_depths
+    rng = np.random.default_rng(seed)
+    with TrialStore(path) as store:
+        for i in range(n):
+            q, w = rng.uniform(0, 1, 2)
+            feats = np.empty((A, D, 2), np.float32)
+            feats[..., 0] = np.clip(q + rng.normal(0, 0.02, (A, D)), 0, 1)
+            feats[..., 1] = np.clip(w + rng.normal(0, 0.02, (A, D)), 0, 1)
+            c = int(rng.integers(0, 2))
+            store.insert(
+                Trial(
+                    hand=HAND,
+                    representation=feats,
+                    angle_index=int(rng.integers(0, 2)),
+                    depth_index=0,
+                    grasp_type_index=c,
+                    success=bool(q > 0.5 if c == 0 else w > 0.5),
+                    source="synthetic",
+                    trial_id=f"rule-{i:05d}",
+                )
+            )
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    path = tmp_path_factory.mktemp("trials") / "trials.sqlite"
+    _write_rule_store(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def trained(store, tmp_path_factory):
+    out = tmp_path_factory.mktemp("ckpt") / HAND
+    return train(store, HAND, TrainConfig(seed=3, **FAST), out, holdout=100), out
+
+
+def test_training_lowers_loss_and_beats_base_rate(trained):
+    report, _ = trained
+    loss = report.fit.epoch_loss
+    assert len(loss) == FAST["epochs"] and loss[-1] < 0.5 * loss[0]
+    m = report.card["metrics"]
+    assert m["n"] == 100
+    assert m["accuracy"] > m["majority_accuracy"] + 0.15
+    assert m["accuracy"] > 0.8 and m["auc"] > 0.85
+
+
+def test_card_has_documented_fields_and_checkpoint_loads(trained, store):
+    report, out = trained
+    dims = hand_dims(HAND)
+    model, card = load_checkpoint(out, HAND, dims.num_angles, dims.num_depths, dims.num_types)
+    assert card == json.loads((out / CARD_FILE).read_text())
+    assert (card["hand"], card["num_angles"], card["num_depths"]) == (HAND, 12, 5)
+    assert card["num_types"] == dims.num_types and card["hidden"] == FAST["hidden"]
+    td = card["training_data"]
+    assert td["size"] == 300 and len(td["sha256"]) == 64 and td["store_trials"] == 400
+    assert card["holdout"]["size"] == 100 and card["seed"] == 3 and card["epochs"] == 20
+    for key in ("accuracy", "balanced_accuracy", "auc", "base_rate", "picked_success_rate"):
+        assert key in card["metrics"]
+    assert (
+        card["command"].startswith("multigrasp train --trials ") and "--seed 3" in card["command"]
+    )
+    assert card["created"] and card["training"]["optimizer"] == "adam"
+    # Re-evaluating the saved checkpoint on the card's held-out split reproduces its metrics.
+    again = evaluate_checkpoint(out, store, HAND)
+    assert again["split"] == "holdout" and again["accuracy"] == card["metrics"]["accuracy"]
+
+
+def test_same_seed_gives_identical_weights(store):
+    cfg = TrainConfig(seed=5, **{**FAST, "epochs": 3})
+    a = train(store, HAND, cfg, None, holdout=100).fit.model.state_dict()
+    b = train(store, HAND, cfg, None, holdout=100).fit.model.state_dict()
+    c = train(store, HAND, TrainConfig(seed=6, **{**FAST, "epochs": 3}), None, holdout=100)
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert not all(torch.equal(a[k], v) for k, v in c.fit.model.state_dict().items())
+    assert not torch.are_deterministic_algorithms_enabled()  # restored after the fit
+
+
+def test_split_and_limit():
+    train_idx, hold_idx = split(1000, 500, seed=0)
+    assert len(hold_idx) == 500 and not set(train_idx) & set(hold_idx)
+    assert np.array_equal(split(1000, 500, seed=0)[1], hold_idx)
+    assert default_holdout(5000) == 500 and default_holdout(400) == 40
+    sub = subset(train_idx, 100, seed=1)
+    assert len(sub) == 100 and set(sub) <= set(train_idx)
+    assert np.array_equal(sub, subset(train_idx, 100, seed=1))
+    with pytest.raises(TrainingDataError):
+        subset(train_idx, 501, seed=1)
+
+
+def test_limit_respects_n(store):
+    report = train(store, HAND, TrainConfig(**{**FAST, "epochs": 1}), None, holdout=100, limit=50)
+    assert (
+        report.card["training_data"]["size"] == 50 and report.card["training_data"]["limit"] == 50
+    )
+
+
+def test_cli_train_and_evaluate(store, tmp_path, capsys):
+    out = tmp_path / "ck"
+    argv = ["train", "--trials", str(store), "--hand", HAND, "--epochs", "2", "--hidden", "32"]
+    assert cli_main(argv + ["--limit", "60", "--holdout", "100", "--out", str(out)]) == 0
+    assert json.loads((out / CARD_FILE).read_text())["training_data"]["size"] == 60
+    assert "accuracy" in capsys.readouterr().out
+    assert cli_main(["evaluate", "--trials", str(store), "--checkpoint", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["n"] == 100
+
+
+def test_store_without_trials_for_the_hand_exits_2(store, tmp_path, capsys):
+    empty = tmp_path / "empty.sqlite"
+    TrialStore(empty).close()
+    for db, hand in ((empty, HAND), (store, "parallel_jaw")):
+        argv = ["train", "--trials", str(db), "--hand", hand, "--out", str(tmp_path / "x")]
+        assert cli_main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert "no trials for hand" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "x").exists()
+
+
+def test_mismatched_representation_shape_is_refused(tmp_path):
+    path = tmp_path / "t.sqlite"
+    with TrialStore(path) as s:
+        rep = np.zeros((6, 5, 2), np.float32)
+        s.insert(Trial(HAND, rep, 0, 0, 0, True, source="synthetic"))
+    with pytest.raises(TrainingDataError, match="6×5"):
+        train(path, HAND, TrainConfig(**FAST), None)
+
+
+def test_planner_uses_the_trained_checkpoint(trained):
+    from multigrasp.service.planner import Planner
+
+    _, out = trained
+    rng = np.random.default_rng(0)
+    # A 4 cm box on a table: enough surface for the planner to find seeds.
+    box = rng.uniform([-0.02, -0.02, 0.46], [0.02, 0.02, 0.5], (4000, 3))
+    table = np.c_[rng.uniform(-0.15, 0.15, (6000, 2)), np.full(6000, 0.5)]
+    result = Planner(weights_dir=out.parent).plan(
+        np.vstack([box, table]), hand=HAND, seed=0, collision_check=False
+    )
+    assert result.models["ranking"] == "decision-model"
+    assert result.models["decision"] == f"decision-{HAND}"
+
+
+def test_learning_curve_and_plot(store, tmp_path):
+    cfg = TrainConfig(seed=0, **{**FAST, "epochs": 2})
+    points, info = learning_curve(store, HAND, cfg, sizes=(100, 250), repeats=2, holdout=100)
+    assert [p.size for p in points] == [100, 250, 300]  # 300 = all training trials
+    assert all(len(p.accuracy) == 2 for p in points) and info["n_holdout"] == 100
+    png = plot_curve(points, tmp_path / "lc.png", base_rate=info["base_rate"])
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_auc_matches_pairwise_definition():
+    rng = np.random.default_rng(0)
+    s, y = rng.integers(0, 5, 200).astype(float), rng.uniform(0, 1, 200) < 0.4
+    pairs = (s[y][:, None] > s[~y][None]).mean() + 0.5 * (s[y][:, None] == s[~y][None]).mean()
+    assert auc(s, y) == pytest.approx(pairs)
+
+
+def test_point_feature_ablation_model_shapes_and_blob():
+    from multigrasp.models.decision import masked_bce
+    from multigrasp.models.features import (
+        PointDecisionModel,
+        grasp_frame_neighbourhood,
+        pack_neighbourhood,
+        unpack_neighbourhood,
+    )
+
+    rng = np.random.default_rng(0)
+    local = grasp_frame_neighbourhood(rng.normal(0, 0.03, (500, 3)), np.zeros(3), np.eye(3), 0.1)
+    assert local.shape == (256, 3) and local.dtype == np.float32
+    np.testing.assert_allclose(unpack_neighbourhood(pack_neighbourhood(local)), local, atol=2e-3)
+    short = grasp_frame_neighbourhood(rng.normal(0, 0.03, (10, 3)), np.zeros(3), np.eye(3), 0.1)
+    assert short.shape == (256, 3)
+    dims = hand_dims(HAND)
+    torch.manual_seed(0)
+    model = PointDecisionModel(dims.num_angles, dims.num_depths, dims.num_types, hidden=32)
+    pts = torch.from_numpy(np.stack([local, short]))
+    out = model(pts)
+    assert out.shape == (2, dims.num_angles, dims.num_depths, dims.num_types)
+    # Permuting the points does not change the output (max-pool).
+    assert torch.allclose(out, model(pts[:, torch.randperm(256)]), atol=1e-6)
+    zero = torch.zeros(2, dtype=torch.long)
+    masked_bce(out, zero, zero, zero, torch.tensor([1.0, 0.0])).backward()
+    assert model.encoder.point_mlp[0].weight.grad.abs().sum() > 0
