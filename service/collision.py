@@ -247,16 +247,17 @@ def posed_primitives(hand, q: np.ndarray, wrist: np.ndarray) -> dict[str, np.nda
     }
 
 
-def _plane_clear(prim: dict[str, np.ndarray], k: int, plane, clearance: float, shift) -> bool:
-    """Exact: every capsule and box of grasp k, shifted by `shift` (3,), stays above the plane."""
+def _plane_clear(prim: dict[str, np.ndarray], k: int, plane, clearance: float, shifts) -> bool:
+    """Exact: every capsule and box of grasp k, translated by each of `shifts` (T,3), stays
+    `clearance` (m) above the plane. A translation moves every height by the same amount, so
+    the lowest point of the hand and the lowest shift settle it."""
     n, d = plane[:3], plane[3]
-    cap_h = np.minimum(prim["cap_a"][k] @ n, prim["cap_b"][k] @ n) + shift @ n + d
-    if np.any(cap_h - prim["cap_r"] < clearance):
-        return False
+    cap_low = np.minimum(prim["cap_a"][k] @ n, prim["cap_b"][k] @ n) - prim["cap_r"]
     # A box's lowest point lies sum_j |R_j . n| h_j below its centre.
     support = np.abs(np.einsum("nij,i->nj", prim["box_R"][k], n))
-    box_h = prim["box_c"][k] @ n + shift @ n + d - np.einsum("nj,nj->n", support, prim["box_h"])
-    return not np.any(box_h < clearance)
+    box_low = prim["box_c"][k] @ n - np.einsum("nj,nj->n", support, prim["box_h"])
+    low = min(cap_low.min(initial=np.inf), box_low.min(initial=np.inf))
+    return bool(low + float(np.min(shifts @ n)) + d >= clearance)
 
 
 def _points_in_spheres(tree: cKDTree, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
@@ -265,7 +266,8 @@ def _points_in_spheres(tree: cKDTree, centers: np.ndarray, radii: np.ndarray) ->
     Counting first (no Python lists) settles the common case, no point at all; only the
     spheres that hold a point are then asked which.
     """
-    counts = tree.query_ball_point(centers, radii, return_length=True, workers=2)
+    # One worker: these queries are small, and a thread pool per call costs more than it saves.
+    counts = tree.query_ball_point(centers, radii, return_length=True)
     hot = np.flatnonzero(counts)
     if len(hot) == 0:
         return np.zeros(0, np.int64)
@@ -317,9 +319,7 @@ def verify_one(
     # A raw point lies within one voxel diagonal of its voxel's centroid.
     reach = float(np.sqrt(3) * scene.voxel_size)
     shifts = -offsets[:, None] * approach[None]
-    if cs.plane is not None and not all(
-        _plane_clear(prim, k, cs.plane, cs.plane_clearance, s) for s in shifts
-    ):
+    if cs.plane is not None and not _plane_clear(prim, k, cs.plane, cs.plane_clearance, shifts):
         return False
     # Voxels that may hold a raw point inside the swept cover: inside the sweep's bounding
     # box, then within a voxel diagonal of some swept sphere (the coarse steps' radii grow

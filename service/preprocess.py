@@ -206,7 +206,7 @@ def fit_support_plane(
     threshold: float = 0.006,
     min_fraction: float = 0.15,
     max_tilt: float = np.deg2rad(25.0),
-    iterations: int = 256,
+    iterations: int = 200,
 ) -> np.ndarray | None:
     """The support plane [a,b,c,d] (unit normal toward the camera) or None.
 
@@ -218,16 +218,16 @@ def fit_support_plane(
     a planner must give the same answer for the same cloud and seed, so this is done here.
     """
     sample = points
-    if len(points) > 4000:
-        sample = points[rng.choice(len(points), 4000, replace=False)]
+    if len(points) > 2000:
+        sample = points[rng.choice(len(points), 2000, replace=False)]
     if len(sample) < 3 * MIN_POINTS:
         return None
-    p = sample.astype(np.float64)
+    p = sample.astype(np.float32)
     tri = p[rng.integers(0, len(p), (iterations, 3))]
     normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     length = np.linalg.norm(normal, axis=1)
     ok = length > 1e-9
-    normal = normal / np.maximum(length, 1e-12)[:, None]
+    normal = (normal / np.maximum(length, 1e-12)[:, None]).astype(np.float32)
     offset = -np.einsum("ij,ij->i", normal, tri[:, 0])
     if up is not None:
         ok &= np.abs(normal @ up) >= np.cos(max_tilt)
@@ -236,7 +236,7 @@ def fit_support_plane(
     best = int(np.argmax(counts))
     if counts[best] < min_fraction * len(sample):
         return None
-    plane = np.concatenate([normal[best], [offset[best]]])
+    plane = np.concatenate([normal[best], [offset[best]]]).astype(np.float64)
     if plane[:3] @ camera_position + plane[3] < 0:
         plane = -plane
     # Two least-squares refits: the inlier set settles, so nearby RANSAC picks converge.
