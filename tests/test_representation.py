@@ -153,9 +153,9 @@ def test_isolated_point_is_zero(model):
 def test_wedge_apex_is_near_zero(model):
     # A roof with a 120° apex seen from above: the fingers slide off its 30° faces.
     half, rise, length = 0.04, 0.04 * np.tan(np.deg2rad(30)), 0.2
-    prism = trimesh.creation.extrude_polygon(
-        trimesh.path.polygons.Polygon([(-half, 0), (half, 0), (0, rise)]), length
-    )
+    # A triangular prism as the hull of its six corners (no polygon library needed).
+    tri = [(-half, 0.0), (half, 0.0), (0.0, rise)]
+    prism = trimesh.convex.convex_hull([(x, y, z) for x, y in tri for z in (0.0, length)])
     prism.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
     prism.apply_translation([0, length / 2, 0])
     pts, nrm = surface(prism, 12000)
