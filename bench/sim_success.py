@@ -17,7 +17,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import table, write_section  # noqa: E402
 
-POLICIES = ("explore", "two-finger")
+POLICIES = ("explore", "model", "two-finger")
 
 
 def run(policy: str, scenes: int, seed: int, workers: int) -> dict:
