@@ -202,3 +202,13 @@ def test_no_objects_and_no_return_points(planner: Planner):
     assert np.allclose(a.grasps.translation, b.grasps.translation)
     with pytest.raises(InvalidCloudError):
         planner.plan(np.zeros((1000, 3), np.float32))
+
+
+def test_shipped_inspire_model_is_the_default(planner: Planner):
+    _, cloud = _scene(11, 3)
+    res = planner.plan(cloud.points, seed=0, top_k=3)
+    assert res.models["ranking"] == "decision-model"
+    assert res.models["decision"]
+    # The parallel jaw ships none, and says so.
+    res = planner.plan(cloud.points, seed=0, top_k=3, hand="parallel_jaw")
+    assert res.models["ranking"] == "antipodal-prior" and res.models["decision"] is None
