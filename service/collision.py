@@ -35,6 +35,10 @@ EXACT_STEP = 0.005
 POINT_SIZE = 2e-4
 #: Spheres per bounding group in the two-level batched test.
 GROUP_SIZE = 4
+#: Sphere sets tested in full first, to learn which groups collide most often.
+PILOT = 32
+#: Rounds of groups, most often colliding first, each over the sets still free.
+ROUNDS = 4
 
 
 @dataclass
@@ -93,22 +97,50 @@ def _groups(centers: np.ndarray, radii: np.ndarray, size: int):
 
 
 def sets_collide(cs: CollisionScene, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """(B,) bool for B sphere sets (B,S,3) with radii (S,): two-level test, group bounding
-    spheres first, then only the members of groups that touch something."""
+    """(B,) bool for B sphere sets (B,S,3) with radii (S,): any sphere of the set collides.
+
+    Two levels (bounding spheres of runs of GROUP_SIZE spheres, then the members of runs that
+    touch something), and in rounds: the runs that collide most often in a pilot of the first
+    PILOT sets are tested first, and later rounds only test the sets still free. Exact either
+    way; most candidates collide, and usually in the same few places (the fingers nearest the
+    object), so this skips most queries.
+    """
     B, S = centers.shape[:2]
     gc, gr = _groups(centers, radii, GROUP_SIZE)
     G = gc.shape[1]
-    ghit = spheres_collide(cs, gc.reshape(-1, 3), gr.reshape(-1)).reshape(B, G)
-    b, g = np.nonzero(ghit)
-    if len(b) == 0:
-        return np.zeros(B, bool)
-    members = g[:, None] * GROUP_SIZE + np.arange(GROUP_SIZE)[None]
-    valid = members < S
-    bb = np.broadcast_to(b[:, None], members.shape)[valid]
-    mm = members[valid]
-    hit = spheres_collide(cs, centers[bb, mm], radii[mm])
     out = np.zeros(B, bool)
-    out[bb[hit]] = True
+    if B == 0:
+        return out
+    pilot = min(B, PILOT)
+    pb, pg = np.nonzero(np.ones((pilot, G), bool))
+    phit = _runs_collide(cs, centers, radii, gc, gr, pb, pg).reshape(pilot, G)
+    out[:pilot] = phit.any(axis=1)
+    order = np.argsort(-phit.sum(axis=0), kind="stable")
+    alive = np.arange(pilot, B)
+    for runs in np.array_split(order, ROUNDS):
+        if len(alive) == 0 or len(runs) == 0:
+            break
+        bb = np.repeat(alive, len(runs))
+        gg = np.tile(runs, len(alive))
+        hit = _runs_collide(cs, centers, radii, gc, gr, bb, gg)
+        out[np.unique(bb[hit])] = True
+        alive = alive[~out[alive]]
+    return out
+
+
+def _runs_collide(cs, centers, radii, gc, gr, b: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """(P,) bool: run g[p] of sphere set b[p] collides (bounding sphere, then members)."""
+    S = len(radii)
+    out = np.zeros(len(b), bool)
+    near = np.flatnonzero(spheres_collide(cs, gc[b, g], gr[b, g]))
+    if len(near) == 0:
+        return out
+    members = g[near, None] * GROUP_SIZE + np.arange(GROUP_SIZE)[None]
+    valid = members < S
+    pair = np.broadcast_to(near[:, None], members.shape)[valid]
+    mm = members[valid]
+    hit = spheres_collide(cs, centers[b[pair], mm], radii[mm])
+    out[pair[hit]] = True
     return out
 
 

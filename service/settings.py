@@ -29,8 +29,13 @@ class Settings(BaseSettings):
     pool_size: int = Field(
         default_factory=_default_pool_size, ge=1, le=256, description="planner threads"
     )
+    # As many waiting as running: a request never waits more than about one plan's time, and
+    # beyond that the client gets a fast 503 to retry elsewhere instead of a growing latency.
     queue_size: int = Field(
-        8, ge=0, le=10_000, description="plan requests that may wait for a free planner thread"
+        default_factory=_default_pool_size,
+        ge=0,
+        le=10_000,
+        description="plan requests that may wait for a free planner thread",
     )
     max_body_bytes: int = Field(64 * 2**20, ge=1024, description="largest request body (bytes)")
     max_points: int = Field(1_500_000, ge=10, description="most points in one cloud")
