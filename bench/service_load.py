@@ -134,13 +134,15 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=30.0, help="seconds per load level")
     ap.add_argument("--clients", type=int, nargs="+", default=[1, 4, 16])
     ap.add_argument("--pool", type=int, default=max(1, min(4, os.cpu_count() or 1)))
-    ap.add_argument("--queue", type=int, default=8)
+    ap.add_argument("--queue", type=int, default=None, help="default: the service's (= pool)")
     ap.add_argument("--trials", type=int, default=400)
     args = ap.parse_args()
     points = make_scene(seed=100, num_objects=5).render(np.random.default_rng(0)).points
     data_dir = tempfile.mkdtemp(prefix="multigrasp-bench-")
     port = _free_port()
     url = f"http://127.0.0.1:{port}"
+    if args.queue is None:
+        args.queue = args.pool
     proc = start_server(data_dir, port, args.pool, args.queue)
     rows = []
     try:
