@@ -39,6 +39,8 @@ GROUP_SIZE = 4
 PILOT = 32
 #: Rounds of groups, most often colliding first, each over the sets still free.
 ROUNDS = 4
+#: Sphere queries in one call above which the KD-tree search uses both cores.
+PARALLEL_QUERIES = 20000
 
 
 @dataclass
@@ -77,7 +79,11 @@ def spheres_collide(cs: CollisionScene, centers: np.ndarray, radii: np.ndarray) 
         return hit
     q = np.flatnonzero(~hit)
     if len(q):
-        d, _ = cs.tree.query(centers[q], k=1, distance_upper_bound=float(radii[q].max()), workers=2)
+        # Threads pay off only on big batches; the rounds also send small ones.
+        workers = 2 if len(q) > PARALLEL_QUERIES else 1
+        d, _ = cs.tree.query(
+            centers[q], k=1, distance_upper_bound=float(radii[q].max()), workers=workers
+        )
         hit[q] = d < radii[q]
     return hit
 
