@@ -265,17 +265,24 @@ def hand_mjcf(hand: Hand, prefix: str = "hand/", timestep: float = 0.002) -> str
     """A standalone MJCF model (XML text) of the hand alone: the floating wrist, its target, the
     finger servos and couplings, gravity compensated. ``SimWorld`` composes the same fragments
     with a table and objects."""
-    h = hand_fragments(hand, prefix)
-    return f"""<mujoco model="{hand.name}">
+    return model_xml(hand.name, hand_fragments(hand, prefix), timestep)
+
+
+def model_xml(name: str, hand: HandMJCF, timestep: float, head: str = "", world: str = "") -> str:
+    """The MJCF document around a hand's fragments: options, optional `head` elements (size,
+    assets), optional `world` bodies before the hand, then its actuators and couplings."""
+    return f"""<mujoco model="{name}">
   {option_xml(timestep)}
+{head}
   <worldbody>
-{h.body}
+{world}
+{hand.body}
   </worldbody>
   <actuator>
-{h.actuators}
+{hand.actuators}
   </actuator>
   <equality>
-{h.equalities}
+{hand.equalities}
   </equality>
 </mujoco>
 """

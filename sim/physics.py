@@ -19,7 +19,7 @@ import numpy as np
 
 from multigrasp.hands.hand import Hand
 
-from .mjcf import WORLD_CONAFFINITY, WORLD_CONTYPE, _f, _quat, hand_fragments, option_xml
+from .mjcf import WORLD_CONAFFINITY, WORLD_CONTYPE, _f, _quat, hand_fragments, model_xml
 from .objects import SimObject
 from .scenes import TABLE_SIZE, TABLE_THICKNESS, Scene
 
@@ -75,27 +75,16 @@ def world_mjcf(scene: Scene, hand: Hand, timestep: float = 0.002) -> str:
         assets.append(a)
         bodies.append(b)
     hx, hy, hz = TABLE_SIZE[0] / 2, TABLE_SIZE[1] / 2, TABLE_THICKNESS / 2
-    return f"""<mujoco model="scene">
-  {option_xml(timestep)}
-  <size memory="64M"/>
+    head = f"""  <size memory="64M"/>
   <asset>
 {chr(10).join(assets)}
-  </asset>
-  <worldbody>
-    <geom name="table" type="box" pos="0 0 {-hz:.9g}" size="{hx:.9g} {hy:.9g} {hz:.9g}"
+  </asset>"""
+    size = f"{hx:.9g} {hy:.9g} {hz:.9g}"
+    world = f"""    <geom name="table" type="box" pos="0 0 {-hz:.9g}" size="{size}"
       contype="{WORLD_CONTYPE}" conaffinity="{WORLD_CONAFFINITY}" condim="4"
       friction="{_TABLE_FRICTION} {_TORSION} {_ROLL}"/>
-{chr(10).join(bodies)}
-{h.body}
-  </worldbody>
-  <actuator>
-{h.actuators}
-  </actuator>
-  <equality>
-{h.equalities}
-  </equality>
-</mujoco>
-"""
+{chr(10).join(bodies)}"""
+    return model_xml("scene", h, timestep, head=head, world=world)
 
 
 class SimWorld:
