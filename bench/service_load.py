@@ -27,8 +27,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import table, write_section  # noqa: E402
 
 from multigrasp.client import ApiError, GraspClient, MultigraspClientError, RetryPolicy  # noqa: E402
-from multigrasp.service.trials import TrialStore  # noqa: E402
 from multigrasp.sim.scenes import make_scene  # noqa: E402
+from multigrasp.trials import TrialStore  # noqa: E402
 
 
 def _free_port() -> int:

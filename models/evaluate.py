@@ -234,7 +234,7 @@ def learning_curve(
 
 
 def _sources(trials: str | Path, hand: str) -> list[str]:
-    from multigrasp.service.trials import TrialStore
+    from multigrasp.trials import TrialStore
 
     with TrialStore(trials) as store:
         return store.read(hand).source.tolist()

@@ -137,7 +137,7 @@ def load_trials(path: str | Path, hand: str, dims: Dims) -> TrialSet:
         TrainingDataError: no store file, no trials for the hand, or features / indices that
             do not fit ``dims``.
     """
-    from multigrasp.service.trials import TrialStore
+    from multigrasp.trials import TrialStore
 
     path = Path(path)
     if not path.is_file():
@@ -402,7 +402,7 @@ def write_synthetic_trials(
     Returns:
         The success rate of the written trials.
     """
-    from multigrasp.service.trials import Trial, TrialStore
+    from multigrasp.trials import Trial, TrialStore
 
     dims = hand_dims(hand)
     A, D, C = dims.num_angles, dims.num_depths, dims.num_types

@@ -56,7 +56,7 @@ from multigrasp.service import schemas
 from multigrasp.service.planner import resolve_inline_hand
 from multigrasp.service.pool import PoolFullError, WorkerPool
 from multigrasp.service.settings import Settings
-from multigrasp.service.trials import Trial, TrialConflictError, TrialStore
+from multigrasp.trials import Trial, TrialConflictError, TrialStore
 
 log = logging.getLogger("multigrasp.service")
 

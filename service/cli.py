@@ -200,7 +200,7 @@ def _cmd_openapi(args) -> int:
 
 
 def _cmd_trials_export(args) -> int:
-    from multigrasp.service.trials import TrialStore, export
+    from multigrasp.trials import TrialStore, export
 
     db = Path(args.db)
     if not db.is_file():

@@ -33,7 +33,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from multigrasp.service.trials import Trial, TrialStore
+from multigrasp.trials import Trial, TrialStore
 
 from .clearing import Attempt, ObjectSource, Plate, PlateRunner, Policy
 

@@ -15,9 +15,9 @@ import pytest
 
 from multigrasp.hands.hand import get_hand
 from multigrasp.service.cli import main
-from multigrasp.service.trials import TrialStore
 from multigrasp.sim.clearing import make_plate, plate_seed
 from multigrasp.sim.collect import collect, trial_id
+from multigrasp.trials import TrialStore
 
 SEED, N = 1, 3
 

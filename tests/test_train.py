@@ -20,7 +20,7 @@ from multigrasp.models.train import (
     train,
 )
 from multigrasp.service.cli import main as cli_main
-from multigrasp.service.trials import Trial, TrialStore
+from multigrasp.trials import Trial, TrialStore
 
 HAND = "inspire"
 FAST = dict(epochs=20, batch_size=32, hidden=64, lr=3e-3, progress=False)

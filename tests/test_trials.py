@@ -13,7 +13,7 @@ from fastapi.testclient import TestClient
 from multigrasp.service.app import create_app
 from multigrasp.service.cli import main as cli_main
 from multigrasp.service.settings import Settings
-from multigrasp.service.trials import Trial, TrialConflictError, TrialStore, export
+from multigrasp.trials import Trial, TrialConflictError, TrialStore, export
 
 A, D = 12, 5
 

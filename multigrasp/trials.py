@@ -5,6 +5,10 @@ row's commit reached the disk, so an acknowledged trial survives a crash or powe
 representation (A×D×2 float32) is stored as a little-endian blob; the indices ``a, d, c`` and
 the outcome are columns, so training reads a hand's trials as arrays (:meth:`TrialStore.read`,
 :meth:`TrialStore.iter_batches`). A client-chosen ``trial_id`` makes a retried insert a no-op.
+
+It lives beside ``errors`` in the package core, not in ``service``, because the service (which
+records trials), the simulator (which collects them) and the trainer in ``models`` (which reads
+them) all use it, and ``models`` must not import ``service``.
 """
 
 from __future__ import annotations
