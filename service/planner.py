@@ -442,11 +442,14 @@ def _cell_scores(
         # The paper's data-collection policy: a random allowed type per seed, its best cell by
         # antipodal score. Scores saturate at 1 on many cells of a seed, so ties are broken at
         # random: a first-index argmax would always pick angle 0 at the shallowest depth.
+        # Among tied cells the deepest depth goes first (as in exploit): more finger holds.
         types = rng.choice(np.flatnonzero(allowed), size=M)
         m = np.arange(M)
         cand = np.where(valid[m, :, :, types], rep.scores, 0.0)  # (M,A,D) for the drawn type
         best = cand.reshape(M, -1).max(axis=1)
         tied = (cand >= best[:, None, None] - 1e-6) & (cand > 0)
+        deepest = np.where(tied, np.arange(D)[None, None, :], -1).max(axis=(1, 2))
+        tied &= np.arange(D)[None, None, :] == deepest[:, None, None]
         pick = np.where(tied, rng.random(cand.shape), -1.0).reshape(M, -1).argmax(axis=1)
         a, d = np.unravel_index(pick, (A, D))
         out = np.zeros((M, A, D, C), np.float32)

@@ -237,6 +237,7 @@ def run_trial(
         info["touched"] = np.flatnonzero(touched).tolist()
         _lift(run, W, cfg)
         if not _held(world, cfg).any():
+            info["lost_in"] = "lift"
             return done(False, -1, "dropped" if touched.any() else "empty")
         _hold(run, W, shake_dir, cfg)
     except _Unstable:
@@ -244,6 +245,7 @@ def run_trial(
         return done(False, -1, "unstable")
     held = _held(world, cfg)
     if not held.any():
+        info["lost_in"] = "hold"
         return done(False, -1, "dropped")
     low = np.where(held, world.lowest_points(), -np.inf)
     return done(True, int(np.argmax(low)), "ok")

@@ -176,6 +176,23 @@ def test_partial_box_top_face_only(model):
     np.testing.assert_allclose(rep.widths[0, narrow, 0], 0.05, atol=0.01)
 
 
+def test_tilted_view_across_a_top_face_is_not_an_edge():
+    # A tilted approach cuts an 8 cm top face (its sides unseen) inside the face: the fingers
+    # would press on the face itself, at 25 deg to it, not on an edge below.
+    box = trimesh.creation.box((0.08, 0.08, 0.06))
+    pts, nrm = surface(box, 10000)
+    top = pts[:, 2] > 0.0299
+    tilt = np.deg2rad(25.0)
+    seed_normal = [np.sin(tilt), 0.0, np.cos(tilt)]  # view tilted in the x-z plane
+    p, n = with_seed(pts[top], nrm[top], [0, 0, 0.03], seed_normal)
+    # in_plane_min 0.5: the face's normal (25 deg off the seed's) counts as seen edge-on, as a
+    # top face does from a tilted view of an untilted seed
+    model = AnalyticRepresentation(num_views=1, max_neighbours=512, in_plane_min=0.5)
+    rep = model.represent(p, n, np.array([0]))
+    along_tilt = closing_angle(rep, [1, 0, 0])
+    assert rep.scores[0, along_tilt].max() <= 0.1
+
+
 def test_partial_cylinder_upper_half(model):
     cyl = trimesh.creation.cylinder(radius=0.025, height=0.15)
     cyl.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))

@@ -25,7 +25,9 @@ although the unseen side below it is graspable. For each contact:
    ~70° of that plane), the observed normal is trusted: μ = tan(angle(n, closing line)),
    infinite when it faces away from the closing direction. The test uses the seed's normal
    rather than the tilted view so that tilting cannot make a visible slanted face look like
-   an edge-on top face.
+   an edge-on top face. An extreme lying on the slab's top or bottom cut (within half a
+   ``neighbour_voxel`` of x_min or the depth) is trusted too: the surface runs on past the cut
+   (a top face seen from a tilted view), so the finger meets that face, not an edge below it.
 2. Otherwise μ comes from the outward normal of the cross-section's 2D boundary: the contacts
    of the same cross-section at the two neighbouring directed angles (θ ± π/A, same depth) are
    the boundary points next to this one. Projected on the y–z plane, each segment from this
@@ -272,6 +274,7 @@ class AnalyticRepresentation:
         frames32 = frames.astype(np.float32)
         kc = np.empty((m, v, 2 * a, d), np.int32)
         order = np.empty((m, v, k), np.int64)
+        xs = np.empty((m, v, k), np.float32)
         ys = np.empty((m, v, k), np.float32)
         zs = np.empty((m, v, k), np.float32)
 
@@ -282,6 +285,7 @@ class AnalyticRepresentation:
                 frames32[lo:hi],
                 kc[lo:hi],
                 order[lo:hi],
+                xs[lo:hi],
                 ys[lo:hi],
                 zs[lo:hi],
             )
@@ -290,6 +294,7 @@ class AnalyticRepresentation:
             s, w = self._cells(
                 kc[lo:hi],
                 order[lo:hi],
+                xs[lo:hi],
                 ys[lo:hi],
                 zs[lo:hi],
                 nrm[lo:hi],
@@ -391,6 +396,7 @@ class AnalyticRepresentation:
         frames: np.ndarray,
         kc_out: np.ndarray,
         order_out: np.ndarray,
+        xs_out: np.ndarray,
         ys_out: np.ndarray,
         zs_out: np.ndarray,
     ) -> None:
@@ -405,7 +411,7 @@ class AnalyticRepresentation:
                 (t < A side +y of angle t, t >= A side -y of angle t-A) and depth,
                 ``(floor(y·1e4) + _QZERO) · 1024 + sorted position`` (y of angle t mod A).
             order_out: (C,V,K) int64, written: neighbour slot of each sorted position.
-            ys_out, zs_out: (C,V,K) float32, written: sorted neighbours' y and z in the
+            xs_out, ys_out, zs_out: (C,V,K) float32, written: sorted neighbours' x, y, z in the
                 angle-0 view frame, metres.
         """
         c, k = rel.shape[:2]
@@ -462,6 +468,7 @@ class AnalyticRepresentation:
         kc_out[:, :, :a] = kmax
         kc_out[:, :, a:] = kmin
         kc_out += np.int32(_NEUTRAL)
+        xs_out[...] = xs.numpy()
         ys_out[...] = yz[..., 0].numpy()
         zs_out[...] = yz[..., 1].numpy()
 
@@ -469,6 +476,7 @@ class AnalyticRepresentation:
         self,
         kc: np.ndarray,
         order: np.ndarray,
+        xs: np.ndarray,
         ys: np.ndarray,
         zs: np.ndarray,
         nrm: np.ndarray,
@@ -478,7 +486,7 @@ class AnalyticRepresentation:
         """Scores and widths of a block of seeds for every view from its contacts.
 
         Args:
-            kc, order, ys, zs: as written by :meth:`_extremes`.
+            kc, order, xs, ys, zs: as written by :meth:`_extremes`.
             nrm: (C,K,3) float32 neighbour unit normals, cloud frame.
             frames: (C,V,3,3) float32 angle-0 view frames, rows x, y, z axes.
             safe_half: (C,D) float32 half-width (metres) up to which the neighbour list covers
@@ -513,6 +521,7 @@ class AnalyticRepresentation:
         mu = self._contact_mu(
             pos,
             order,
+            xs,
             ys,
             zs,
             nrm,
@@ -531,6 +540,7 @@ class AnalyticRepresentation:
         self,
         pos: np.ndarray,
         order: np.ndarray,
+        xs: np.ndarray,
         ys: np.ndarray,
         zs: np.ndarray,
         nrm: np.ndarray,
@@ -544,7 +554,7 @@ class AnalyticRepresentation:
         Args:
             pos: (C,V,2A,D) int64 sorted position of each directed-angle contact.
             order: (C,V,K) int64, neighbour slot of each sorted position.
-            ys, zs: (C,V,K) float32, sorted neighbours' y and z in the angle-0 view frame,
+            xs, ys, zs: (C,V,K) float32, sorted neighbours' x, y, z in the angle-0 view frame,
                 metres.
             nrm: (C,K,3) float32 neighbour unit normals, cloud frame.
             frames: (C,V,3,3) float32 view frames, rows x, y, z axes.
@@ -556,7 +566,7 @@ class AnalyticRepresentation:
         c, v, t2, d = pos.shape
         k = order.shape[2]
         pos_flat = pos.reshape(-1)
-        ys, zs = ys.reshape(-1), zs.reshape(-1)  # sorted (y, z), flat (C·V·K)
+        xs, ys, zs = xs.reshape(-1), ys.reshape(-1), zs.reshape(-1)  # sorted, flat (C·V·K)
         # Neighbour normals in every view frame, (C,V,K,2) (y, z), and along the seed's
         # inward normal, (C,K): one small matmul each, then gathers.
         fr = torch.from_numpy(frames)  # (C,V,3,3) rows x, y, z
@@ -587,6 +597,12 @@ class AnalyticRepresentation:
         # tilting the approach does not change which surfaces the camera saw edge-on.
         in_plane = np.sqrt(np.maximum(1.0 - along_seed**2, 0.0))
         trusted = in_plane >= self.in_plane_min
+        # An extreme on the slab's top or bottom cut is not a silhouette edge: the surface
+        # runs on past the cut (a top face seen from a tilted view), so the finger meets that
+        # very surface and its observed normal decides.
+        px = xs[here]
+        tol = 0.5 * self._edge_slack
+        trusted |= (px >= self.depths[dep] - tol) | (px <= self.x_min + tol)
 
         # 2. 2D boundary: one-sided tangents to the neighbouring directed angles' contacts.
         mu_2d = np.full(t.shape, -1.0, np.float32)
