@@ -57,6 +57,9 @@ __all__ = [
 MAX_OBJECTS = 12  # objects per plate are drawn uniformly from 1..MAX_OBJECTS
 MAX_FAILURES = 3  # failed attempts in a row that end a plate
 FELL_OFF_Z = -0.02  # m: an object whose lowest point is this far below the table top fell off
+#: grasp points per plan: an attempt executes one grasp, and half the service's 1024 seeds
+#: still cover every object of a plate while halving the representation's cost
+PLAN_SEEDS = 512
 
 
 @dataclass(frozen=True)
@@ -321,6 +324,7 @@ def _attempt(
         hand=hand,
         seed=_sub_seed(scene_seed, k, 2),
         top_k=1,
+        num_seeds=PLAN_SEEDS,
     )
     t2 = time.perf_counter()
     plate.ranking = result.models["ranking"] or ""

@@ -48,6 +48,7 @@ __all__ = [
     "HAND_CONTYPE",
     "HandMJCF",
     "PAD_FRICTION",
+    "TIMESTEP",
     "WORLD_CONAFFINITY",
     "WORLD_CONTYPE",
     "finger_torque_limits",
@@ -55,6 +56,9 @@ __all__ = [
     "hand_mjcf",
 ]
 
+#: physics step (s): 4 ms keeps the force-limited servos and 12-object piles stable (implicit
+#: damping, elliptic cones, no-slip) at half the cost of 2 ms
+TIMESTEP = 0.004
 HAND_CONTYPE, HAND_CONAFFINITY = 2, 1
 WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 3
 #: sliding, torsional (m), rolling (m) friction of the finger pads (rubber)
@@ -250,7 +254,7 @@ def hand_fragments(hand: Hand, prefix: str = "hand/") -> HandMJCF:
     return HandMJCF("\n".join(wb), "\n".join(acts), "\n".join(eqs), prefix)
 
 
-def option_xml(timestep: float = 0.002) -> str:
+def option_xml(timestep: float = TIMESTEP) -> str:
     """The <option> shared by every model here: small step, elliptic cones, no-slip passes (the
     fingers otherwise creep on a held object), implicit damping for the stiff servos."""
     return (
@@ -261,7 +265,7 @@ def option_xml(timestep: float = 0.002) -> str:
     )
 
 
-def hand_mjcf(hand: Hand, prefix: str = "hand/", timestep: float = 0.002) -> str:
+def hand_mjcf(hand: Hand, prefix: str = "hand/", timestep: float = TIMESTEP) -> str:
     """A standalone MJCF model (XML text) of the hand alone: the floating wrist, its target, the
     finger servos and couplings, gravity compensated. ``SimWorld`` composes the same fragments
     with a table and objects."""

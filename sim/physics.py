@@ -19,7 +19,15 @@ import numpy as np
 
 from multigrasp.hands.hand import Hand
 
-from .mjcf import WORLD_CONAFFINITY, WORLD_CONTYPE, _f, _quat, hand_fragments, model_xml
+from .mjcf import (
+    TIMESTEP,
+    WORLD_CONAFFINITY,
+    WORLD_CONTYPE,
+    _f,
+    _quat,
+    hand_fragments,
+    model_xml,
+)
 from .objects import SimObject
 from .scenes import TABLE_SIZE, TABLE_THICKNESS, Scene
 
@@ -66,7 +74,7 @@ def _object_xml(i: int, obj: SimObject, pose: np.ndarray) -> tuple[str, str]:
     return "\n".join(assets), body
 
 
-def world_mjcf(scene: Scene, hand: Hand, timestep: float = 0.002) -> str:
+def world_mjcf(scene: Scene, hand: Hand, timestep: float = TIMESTEP) -> str:
     """MJCF text of the scene's table and objects (at ``scene.poses``) plus the hand."""
     h = hand_fragments(hand)
     assets, bodies = [], []
@@ -101,7 +109,7 @@ class SimWorld:
         removed: (N,) bool, objects taken off the table by ``remove``.
     """
 
-    def __init__(self, scene: Scene, hand: Hand, timestep: float = 0.002):
+    def __init__(self, scene: Scene, hand: Hand, timestep: float = TIMESTEP):
         self.scene = scene
         self.hand = hand
         self.timestep = float(timestep)

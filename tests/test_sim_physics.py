@@ -131,9 +131,11 @@ def test_released_object_falls_freely_and_lands(inspire):
     a = world.object_qpos[0]
     world.data.qpos[a + 2] = 0.5
     mujoco.mj_forward(world.model, world.data)
-    world.step(100)  # 0.2 s of free fall: z drops g t² / 2
+    world.step(round(0.2 / world.timestep))  # 0.2 s of free fall: z drops g t² / 2
     z = world.object_poses()[0][2, 3]
-    assert z == pytest.approx(0.5 - 0.5 * 9.81 * 0.2**2, abs=0.003)
+    # semi-implicit Euler lags the exact fall by g·t·dt/2 (a few mm at 4 ms)
+    lag = 0.5 * 9.81 * 0.2 * world.timestep
+    assert z == pytest.approx(0.5 - 0.5 * 9.81 * 0.2**2 + lag, abs=0.001)
     world.settle(max_time=2.0)
     assert abs(world.lowest_points()[0]) < 0.002  # resting on the table top
     assert world.healthy()
@@ -164,7 +166,7 @@ def test_centred_tripod_on_cube_succeeds(inspire):
     assert r.info["max_penetration"] < 0.005
     # open the hand in mid-air: the cube drops back onto the table
     world.data.ctrl[world.finger_act] = inspire.chain.open[world.act_joint]
-    world.step(500)
+    world.step(round(1.0 / world.timestep))
     assert world.lowest_points()[0] < 0.005
 
 
