@@ -10,7 +10,7 @@ description: Inspire RH56DFX right hand, 6 actuators, 12 joints (6 coupled), abo
 mass: 0.5
 width_range: [0.0, 0.10]
 clearance: 0.01
-closing_overlap: 0.02
+closing_overlap: 0.05
 max_grip_force: 10.0
 thumb_rotation_joint: thumb_yaw_joint
 

@@ -7,9 +7,9 @@ A×D×2-shaped tensor, so :class:`~multigrasp.models.decision.DecisionModel` is 
 only the input differs.
 
 The trial store does not hold neighbourhoods yet. Data collection would store, per trial, the
-seed's K = 256 nearest scene points in the seed's grasp frame (x along the approach, y along
+seed's K = 128 nearest scene points in the seed's grasp frame (x along the approach, y along
 the closing direction of angle 0, so all A angles are read off one cloud; units metres /
-max_width) as ``metadata["neighbourhood"]``, a base64 float16 (K,3) blob (~2 KB per trial)
+max_width) as ``metadata["neighbourhood"]``, a base64 float16 (K,3) blob (~1 KB per trial)
 written by :func:`pack_neighbourhood` (from :func:`grasp_frame_neighbourhood`) and read by
 :func:`unpack_neighbourhood`; plus the grasp frame itself (``metadata["grasp_frame"]``, 3×3
 rotation and centre) so neighbourhoods can be recomputed from the stored scene clouds.
@@ -26,7 +26,7 @@ from torch import nn
 from multigrasp.models.decision import DecisionModel
 
 #: Points per neighbourhood the collection would store.
-NEIGHBOURS = 256
+NEIGHBOURS = 128
 
 
 def grasp_frame_neighbourhood(

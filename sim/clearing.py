@@ -34,7 +34,11 @@ from pathlib import Path
 
 import numpy as np
 
+from scipy.spatial.transform import Rotation
+
 from multigrasp.hands.hand import Hand, get_hand
+from multigrasp.models.features import grasp_frame_neighbourhood
+from multigrasp.models.representation.analytic import voxel_representatives
 
 from .camera import DepthCamera
 from .objects import CATEGORIES, SimObject, load_objects
@@ -127,6 +131,8 @@ class Attempt:
             nearest the grasp centre), -1 if none; held: index of the object lifted, -1.
         target_name, target_category: that object's name and category ("" if none).
         features: (A,D,2) float32 representation of the executed grasp's seed (None if none).
+        neighbourhood: (K,3) float32 the seed's raw local points in its angle-0 grasp frame,
+            / max_width (``models.features.grasp_frame_neighbourhood``; the ablation's input).
         a, d, c: the executed grasp's angle, depth and grasp-type indices.
         score: its ranking score.
         sim_time: simulated seconds of the trial (0 without one).
@@ -145,6 +151,7 @@ class Attempt:
     target_name: str = ""
     target_category: str = ""
     features: np.ndarray | None = None
+    neighbourhood: np.ndarray | None = None
     a: int = -1
     d: int = -1
     c: int = -1
@@ -360,6 +367,7 @@ def _attempt(
         target_name=plate.names[target] if target >= 0 else "",
         target_category=plate.categories[target] if target >= 0 else "",
         features=np.asarray(g.features[0], np.float32),
+        neighbourhood=_neighbourhood(cloud.points, g, hand),
         a=int(g.angle_index[0]),
         d=int(g.depth_index[0]),
         c=int(g.type_index[0]),
@@ -368,6 +376,22 @@ def _attempt(
         trial_wall_s=float(res.wall_time),
         **timing,
     )
+
+
+def _neighbourhood(points: np.ndarray, g, hand: Hand) -> np.ndarray:
+    """(K,3) raw local points of grasp 0's seed in its angle-0 frame (see ``Attempt``).
+
+    The rendered cloud (camera frame, the table included) is thinned to one point per 5 mm
+    voxel, the planner's resolution, within reach of the hand around the grasp point."""
+    centre = np.asarray(g.translation[0], np.float64)
+    near = points[np.einsum("ij,ij->i", points - centre, points - centre) < _REACH**2]
+    near = near[voxel_representatives(near, 0.005)] if len(near) else centre[None]
+    theta = float(g.angle_index[0]) * np.pi / g.features.shape[1]
+    frame0 = np.asarray(g.rotation[0], np.float64) @ Rotation.from_rotvec([-theta, 0, 0]).as_matrix()
+    return grasp_frame_neighbourhood(near, centre, frame0, hand.max_width)
+
+
+_REACH = 0.1  # m: radius of the raw points a neighbourhood is drawn from
 
 
 def _drop_fallen(world: SimWorld) -> int:

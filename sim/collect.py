@@ -33,6 +33,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from multigrasp.models.features import pack_neighbourhood
 from multigrasp.trials import Trial, TrialStore
 
 from .clearing import Attempt, ObjectSource, Plate, PlateRunner, Policy
@@ -110,6 +111,7 @@ def trial_of(att: Attempt, plate: Plate, policy: Policy, objects_tag: str, seed:
             "reason": att.reason,
             "score": round(att.score, 6),
             "sim_time": round(att.sim_time, 6),
+            "neighbourhood": pack_neighbourhood(att.neighbourhood),
         },
     )
 

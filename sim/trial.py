@@ -7,8 +7,8 @@ like a real arm controller:
 
 1. approach: the target slides from the pre-grasp to the grasp pose; if the wrist is then not
    within ``blocked_tolerance`` of it (contact held it back) the trial ends as ``"blocked"``;
-2. close: the finger servo targets ramp from ``q_preshape`` to ``q_grasp`` at each actuator's
-   ``max_speed``; ``q_grasp`` lies past contact, so the torque-limited fingers stop on the object
+2. close: the finger servo targets ramp together from ``q_preshape`` to ``q_grasp``, the
+   slowest actuator at its ``max_speed``, so all contacts arrive at once; ``q_grasp`` lies past contact, so the torque-limited fingers stop on the object
    and squeeze with at most ``max_force`` each;
 3. lift the wrist ``lift_height`` (0.2 m) straight up (world +z);
 4. hold ``hold_time`` (1 s) while shaking ±``shake_amplitude`` (2 cm) at ``shake_frequency``
@@ -277,8 +277,10 @@ def _close(
     t = 0.0
     while t < T + cfg.close_dwell:
         t += run.dt
-        # each servo target moves toward q_grasp at its actuator's speed limit
-        d.ctrl[world.finger_act] = u0 + np.sign(u1 - u0) * np.minimum(span, speed * t)
+        # All servo targets arrive together, the slowest actuator at its speed limit: fingers
+        # that raced ahead would push a light object away before the thumb meets it.
+        s = min(t / T, 1.0) if T > 0 else 1.0
+        d.ctrl[world.finger_act] = u0 + s * (u1 - u0)
         run.tick()
 
 

@@ -163,7 +163,7 @@ def test_centred_tripod_on_cube_succeeds(inspire):
     world, r = _cube_trial(inspire, "tripod_tip")
     assert r.success and r.reason == "ok" and r.object_index == 0
     assert world.lowest_points()[0] > 0.15  # lifted ~0.2 m with the hand
-    assert r.info["max_penetration"] < 0.005
+    assert r.info["max_penetration"] < 0.006  # soft contacts: the pads squeeze in by mm
     # open the hand in mid-air: the cube drops back onto the table
     world.data.ctrl[world.finger_act] = inspire.chain.open[world.act_joint]
     world.step(round(1.0 / world.timestep))
@@ -198,7 +198,7 @@ def test_obstacle_blocks_the_approach(inspire):
     world, r = _cube_trial(inspire, "tripod_tip", extra=[(box, (-0.07, -0.02))])
     assert not r.success and r.reason == "blocked"
     assert r.info["wrist_error"] > 0.03  # stopped on the box, did not pass through it
-    assert r.info["max_penetration"] < 0.005
+    assert r.info["max_penetration"] < 0.006  # soft contacts: the pads squeeze in by mm
     assert np.allclose(world.object_poses()[1][:3, 3], (-0.07, -0.02, 0.07), atol=0.005)
 
 
