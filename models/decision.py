@@ -41,6 +41,7 @@ class DecisionModel(nn.Module):
     """
 
     num_layers = 7
+    input = "representation"  # what it reads: the (A,D,2) representation features
 
     def __init__(self, num_angles: int, num_depths: int, num_types: int, hidden: int = 256):
         super().__init__()
@@ -102,11 +103,11 @@ def _card_int(card: dict, key: str, directory: Path) -> int:
     return value
 
 
-def save_checkpoint(model: DecisionModel, directory: str | Path, card: dict) -> Path:
+def save_checkpoint(model: nn.Module, directory: str | Path, card: dict) -> Path:
     """Write ``model.safetensors`` and ``model_card.json`` into ``directory``.
 
     Args:
-        model: the trained model.
+        model: the trained model (a DecisionModel, or the ablation's PointDecisionModel).
         directory: created if missing.
         card: at least ``hand``; typically training data hash/size, metrics and the command.
             A, D, C and ``hidden`` are taken from the model; ``created`` is added if absent.
@@ -124,6 +125,7 @@ def save_checkpoint(model: DecisionModel, directory: str | Path, card: dict) -> 
         num_depths=model.num_depths,
         num_types=model.num_types,
         hidden=model.hidden,
+        input=model.input,
     )
     full.setdefault("created", datetime.now(timezone.utc).isoformat(timespec="seconds"))
     tensors = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
@@ -176,7 +178,9 @@ def load_checkpoint(
         state = load_file(str(weights_path))
     except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
         raise CheckpointError(f"weights {weights_path} are unreadable: {exc}") from exc
-    model = DecisionModel(num_angles, num_depths, num_types, hidden)
+    model = _architecture(card.get("input", DecisionModel.input), root)(
+        num_angles, num_depths, num_types, hidden
+    )
     expected = model.state_dict()
     if set(state) != set(expected) or any(state[k].shape != expected[k].shape for k in expected):
         raise CheckpointError(f"weights {weights_path} do not match the card's architecture")
@@ -185,6 +189,18 @@ def load_checkpoint(
     model.load_state_dict(state)
     model.eval()
     return model, card
+
+
+def _architecture(kind: object, root: Path) -> type[nn.Module]:
+    """The model class of a card's ``input``: the representation (the paper's model) or raw
+    points (the ablation's PointNet in front of it)."""
+    if kind == DecisionModel.input:
+        return DecisionModel
+    if kind == "points":
+        from multigrasp.models.features import PointDecisionModel  # it builds on this module
+
+        return PointDecisionModel
+    raise CheckpointError(f"model card in {root} has an unknown input {kind!r}")
 
 
 class DecisionPolicy:
@@ -213,11 +229,17 @@ class DecisionPolicy:
     def num_types(self) -> int:
         return self.model.num_types
 
+    @property
+    def input(self) -> str:
+        """``"representation"`` (features (M,A,D,2)) or ``"points"`` (neighbourhoods (M,K,3))."""
+        return self.model.input
+
     def predict(self, features: np.ndarray, batch_size: int = 4096) -> np.ndarray:
         """Success probabilities for every cell.
 
         Args:
-            features: (M,A,D,2) float32 representation features.
+            features: (M,A,D,2) float32 representation features, or for a ``"points"`` model
+                (M,K,3) seed neighbourhoods (``models.features.seed_neighbourhoods``).
             batch_size: seeds per forward pass.
 
         Returns:
@@ -225,7 +247,10 @@ class DecisionPolicy:
         """
         feats = np.asarray(features, dtype=np.float32)
         m = self.model
-        if feats.ndim != 4 or feats.shape[1:] != (m.num_angles, m.num_depths, 2):
+        if self.input == "points":
+            if feats.ndim != 3 or feats.shape[2] != 3:
+                raise ValueError(f"neighbourhoods must be (M,K,3), got {feats.shape}")
+        elif feats.ndim != 4 or feats.shape[1:] != (m.num_angles, m.num_depths, 2):
             raise ValueError(
                 f"features must be (M,{m.num_angles},{m.num_depths},2), got {feats.shape}"
             )

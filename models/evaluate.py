@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from multigrasp.models.decision import CARD_FILE, DecisionModel, load_checkpoint
+from multigrasp.models.features import PointDecisionModel
 from multigrasp.models.train import (
     Dims,
     TrainConfig,
@@ -45,18 +46,21 @@ CURVE_SIZES = (100, 250, 500, 1000, 2000, 4500)
 PAPER_ANCHORS = {500: 0.73, 4500: 0.88}
 
 
-def predict_tried(model: DecisionModel, data: TrialSet, batch: int = 4096) -> np.ndarray:
+def predict_tried(
+    model: DecisionModel | PointDecisionModel, data: TrialSet, batch: int = 4096
+) -> np.ndarray:
     """Success probabilities of every type at each trial's tried (a, d).
 
     Returns:
         (N,C) float64 probabilities; column ``data.c[i]`` of row i is the tried cell.
     """
     out = np.empty((len(data), model.num_types), np.float64)
+    inputs = data.points if model.input == "points" else data.features
     model.eval()
     with torch.inference_mode():
         for lo in range(0, len(data), batch):
             sl = slice(lo, lo + batch)
-            logits = model(torch.from_numpy(np.ascontiguousarray(data.features[sl])))
+            logits = model(torch.from_numpy(np.ascontiguousarray(inputs[sl], np.float32)))
             rows = torch.arange(logits.shape[0])
             at = logits[rows, torch.from_numpy(data.a[sl]), torch.from_numpy(data.d[sl])]
             out[sl] = torch.sigmoid(at.double()).numpy()
@@ -143,7 +147,7 @@ def evaluate_checkpoint(
     model, card = load_checkpoint(
         checkpoint, hand, dims.num_angles, dims.num_depths, dims.num_types
     )
-    data = load_trials(trials, hand, dims)
+    data = load_trials(trials, hand, dims, points=model.input == "points")
     if all_trials:
         return {**evaluate_model(model, data), "split": "all"}
     hold = card.get("holdout") or {}

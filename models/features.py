@@ -6,13 +6,14 @@ MLP, max-pool, linear) maps the seed's K nearest points in the grasp frame (K×3
 A×D×2-shaped tensor, so :class:`~multigrasp.models.decision.DecisionModel` is reused as is and
 only the input differs.
 
-The trial store does not hold neighbourhoods yet. Data collection would store, per trial, the
-seed's K = 128 nearest scene points in the seed's grasp frame (x along the approach, y along
-the closing direction of angle 0, so all A angles are read off one cloud; units metres /
-max_width) as ``metadata["neighbourhood"]``, a base64 float16 (K,3) blob (~1 KB per trial)
-written by :func:`pack_neighbourhood` (from :func:`grasp_frame_neighbourhood`) and read by
-:func:`unpack_neighbourhood`; plus the grasp frame itself (``metadata["grasp_frame"]``, 3×3
-rotation and centre) so neighbourhoods can be recomputed from the stored scene clouds.
+A neighbourhood is the seed's K = 128 nearest observed points, one per 5 mm voxel of the raw
+cloud (the planner's resolution; the support plane included: it is what the camera saw), in
+the seed's angle-0 grasp frame (x along the approach, y along the closing direction of angle 0,
+so all A angles are read off one cloud), in units of the hand's max width. Data collection
+(``sim collect``) stores it per trial as ``metadata["neighbourhood"]``, a base64 float16 (K,3)
+blob (~1 KB) written by :func:`pack_neighbourhood` and read by :func:`unpack_neighbourhood`;
+the planner computes the same for every seed when the shipped model's card says
+``"input": "points"``.
 """
 
 from __future__ import annotations
@@ -21,38 +22,50 @@ import base64
 
 import numpy as np
 import torch
+from scipy.spatial import cKDTree
 from torch import nn
 
 from multigrasp.models.decision import DecisionModel
+from multigrasp.models.representation.analytic import voxel_representatives
 
-#: Points per neighbourhood the collection would store.
+#: Points per neighbourhood.
 NEIGHBOURS = 128
+#: Voxel (m) the raw cloud is thinned to before the nearest points are taken.
+NEIGHBOURHOOD_VOXEL = 0.005
 
 
-def grasp_frame_neighbourhood(
+def seed_neighbourhoods(
     points: np.ndarray,
-    center: np.ndarray,
-    rotation: np.ndarray,
+    centres: np.ndarray,
+    rotations: np.ndarray,
     max_width: float,
     k: int = NEIGHBOURS,
 ) -> np.ndarray:
-    """The ``k`` scene points nearest the seed, in the seed's grasp frame, scaled.
+    """The ``k`` observed points nearest each seed, in the seed's grasp frame, scaled.
 
     Args:
-        points: (N,3) scene points, metres (any frame shared with ``center``/``rotation``).
-        center: (3,) grasp point, metres.
-        rotation: (3,3) grasp frame (columns: approach, closing at angle 0, their cross).
+        points: (N,3) raw observed points, metres (the frame of ``centres``/``rotations``).
+        centres: (M,3) grasp points, metres.
+        rotations: (M,3,3) grasp frames (columns: approach, closing at angle 0, their cross).
         max_width: the hand's widest opening, metres (the scale of the representation widths).
-        k: neighbours; fewer points are padded by repeating the nearest one.
+        k: neighbours; fewer points are padded by repeating the nearest one (which leaves the
+            max-pool unchanged).
 
     Returns:
-        (k,3) float32, grasp-frame coordinates / max_width, nearest first.
+        (M,k,3) float32, grasp-frame coordinates / max_width, nearest first.
     """
-    rel = np.asarray(points, np.float64) - np.asarray(center, np.float64)
-    order = np.argsort(np.einsum("ij,ij->i", rel, rel), kind="stable")[:k]
-    local = rel[order] @ np.asarray(rotation, np.float64) / max_width
-    if len(local) < k:  # padding with the nearest point leaves the max-pool unchanged
-        local = np.concatenate([local, np.repeat(local[:1], k - len(local), axis=0)])
+    centres = np.asarray(centres, np.float64).reshape(-1, 3)
+    pts = np.asarray(points, np.float64).reshape(-1, 3)
+    if len(pts) == 0:
+        pts = centres[:1] if len(centres) else np.zeros((1, 3))
+    cloud = pts[voxel_representatives(pts, NEIGHBOURHOOD_VOXEL)]
+    kk = min(k, len(cloud))
+    _, idx = cKDTree(cloud).query(centres, k=kk)
+    idx = np.asarray(idx).reshape(len(centres), kk)
+    rel = cloud[idx] - centres[:, None, :]
+    local = np.einsum("mkj,mji->mki", rel, np.asarray(rotations, np.float64)) / max_width
+    if kk < k:
+        local = np.concatenate([local, np.repeat(local[:, :1], k - kk, axis=1)], axis=1)
     return local.astype(np.float32)
 
 
@@ -90,8 +103,12 @@ class PointDecisionModel(nn.Module):
     """The ablation's model: :class:`PointFeatureEncoder` then the unchanged decision model,
     trained end to end with the same masked BCE on the tried cell."""
 
+    input = "points"
+
     def __init__(self, num_angles: int, num_depths: int, num_types: int, hidden: int = 256):
         super().__init__()
+        self.num_angles, self.num_depths, self.num_types = num_angles, num_depths, num_types
+        self.hidden = hidden
         self.encoder = PointFeatureEncoder(num_angles, num_depths)
         self.decision = DecisionModel(num_angles, num_depths, num_types, hidden)
 

@@ -51,6 +51,9 @@ class TrainConfig:
         milestones: epochs after which the learning rate is multiplied by ``gamma``.
         gamma: step decay factor.
         hidden: width of the decision model's hidden layers.
+        weight_decay: Adam's L2 penalty (0 in the paper).
+        input: ``"representation"`` (the paper's model) or ``"points"`` (the ablation: a small
+            PointNet over the seed's raw neighbourhood in front of the same decision model).
         seed: seeds init, split, subset and shuffles.
         progress: show a tqdm bar with the running loss.
     """
@@ -61,6 +64,8 @@ class TrainConfig:
     milestones: tuple[int, ...] = (12, 16)
     gamma: float = 0.1
     hidden: int = 256
+    weight_decay: float = 0.0
+    input: str = "representation"
     seed: int = 0
     progress: bool = True
 
@@ -70,7 +75,8 @@ class TrialSet:
     """Trials as training arrays, sorted by trial id.
 
     features (N,A,D,2) float32 (scores in [0,1], widths / max_width); a, d, c (N,) int64 tried
-    cell; success (N,) bool; trial_id (N,) str.
+    cell; success (N,) bool; trial_id (N,) str; points (N,K,3) float32 the seeds' raw
+    neighbourhoods (``models.features``), None unless loaded for the ablation.
     """
 
     features: np.ndarray
@@ -79,13 +85,19 @@ class TrialSet:
     c: np.ndarray
     success: np.ndarray
     trial_id: np.ndarray
+    points: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.a)
 
     def take(self, idx: np.ndarray) -> TrialSet:
         """The trials at ``idx`` (int array), in that order."""
-        return TrialSet(*(getattr(self, k)[idx] for k in self.__dataclass_fields__))
+        return TrialSet(
+            *(
+                None if getattr(self, k) is None else getattr(self, k)[idx]
+                for k in self.__dataclass_fields__
+            )
+        )
 
     def sha256(self) -> str:
         """Content hash: features bytes + tried cells + labels, in order."""
@@ -94,6 +106,8 @@ class TrialSet:
         for arr in (self.a, self.d, self.c):
             h.update(np.ascontiguousarray(arr, "<i8").tobytes())
         h.update(np.ascontiguousarray(self.success, np.uint8).tobytes())
+        if self.points is not None:
+            h.update(np.ascontiguousarray(self.points, "<f4").tobytes())
         return h.hexdigest()
 
     def ids_sha256(self) -> str:
@@ -130,8 +144,9 @@ def hand_dims(hand: str) -> Dims:
     return Dims(rep.num_angles, len(rep.depths), len(get_hand(hand).grasp_types))
 
 
-def load_trials(path: str | Path, hand: str, dims: Dims) -> TrialSet:
-    """Every trial of ``hand`` in the store at ``path``, sorted by trial id, validated.
+def load_trials(path: str | Path, hand: str, dims: Dims, points: bool = False) -> TrialSet:
+    """Every trial of ``hand`` in the store at ``path``, sorted by trial id, validated;
+    with ``points`` also each trial's stored raw neighbourhood (the ablation's input).
 
     Raises:
         TrainingDataError: no store file, no trials for the hand, or features / indices that
@@ -166,8 +181,29 @@ def load_trials(path: str | Path, hand: str, dims: Dims) -> TrialSet:
             )
     if not np.isfinite(raw.features).all():
         raise TrainingDataError(f"{path}: {hand} trials have non-finite features")
+    nbr = _neighbourhoods(path, hand, raw.metadata) if points else None
     order = np.argsort(raw.trial_id, kind="stable")
-    return TrialSet(raw.features, raw.a, raw.d, raw.c, raw.success, raw.trial_id).take(order)
+    return TrialSet(raw.features, raw.a, raw.d, raw.c, raw.success, raw.trial_id, nbr).take(order)
+
+
+def _neighbourhoods(path: Path, hand: str, metadata: np.ndarray) -> np.ndarray:
+    """(N,K,3) the neighbourhood blobs of the trials' metadata (JSON strings)."""
+    import json
+
+    from multigrasp.models.features import unpack_neighbourhood
+
+    out = []
+    for text in metadata:
+        blob = json.loads(text or "{}").get("neighbourhood")
+        if not blob:
+            raise TrainingDataError(
+                f"{path}: a {hand} trial has no stored neighbourhood (collect with this "
+                "version's `sim collect` to train the points ablation)"
+            )
+        out.append(unpack_neighbourhood(blob))
+    if len({a.shape for a in out}) > 1:
+        raise TrainingDataError(f"{path}: {hand} trials mix neighbourhood sizes")
+    return np.stack(out)
 
 
 def default_holdout(n: int) -> int:
@@ -219,7 +255,7 @@ def _deterministic(seed: int) -> Iterator[torch.Generator]:
 class FitResult:
     """What :func:`fit` returns: the model (eval mode), per-epoch mean training loss and time."""
 
-    model: DecisionModel
+    model: torch.nn.Module  # DecisionModel, or the ablation's PointDecisionModel
     epoch_loss: list[float] = field(default_factory=list)
     seconds: float = 0.0
 
@@ -236,15 +272,20 @@ def fit(data: TrialSet, dims: Dims, cfg: TrainConfig) -> FitResult:
         The fitted model in eval mode with its loss history and wall time (s).
     """
     start = time.perf_counter()
-    feats = torch.from_numpy(np.ascontiguousarray(data.features, np.float32))
+    inputs = data.points if cfg.input == "points" else data.features
+    if inputs is None:
+        raise TrainingDataError("the points ablation needs trials loaded with points=True")
+    feats = torch.from_numpy(np.ascontiguousarray(inputs, np.float32))
     a, d, c = (torch.from_numpy(x.astype(np.int64)) for x in (data.a, data.d, data.c))
     y = torch.from_numpy(data.success.astype(np.float32))
     n = len(data)
     steps = -(-n // cfg.batch_size)
     history: list[float] = []
     with _deterministic(cfg.seed) as gen:
-        model = DecisionModel(dims.num_angles, dims.num_depths, dims.num_types, cfg.hidden)
-        opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+        model = _model_class(cfg.input)(
+            dims.num_angles, dims.num_depths, dims.num_types, cfg.hidden
+        )
+        opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         sched = torch.optim.lr_scheduler.MultiStepLR(opt, list(cfg.milestones), cfg.gamma)
         model.train()
         with _progress(cfg.epochs * steps, cfg.progress) as bar:
@@ -266,6 +307,16 @@ def fit(data: TrialSet, dims: Dims, cfg: TrainConfig) -> FitResult:
                 sched.step()
     model.eval()
     return FitResult(model, history, time.perf_counter() - start)
+
+
+def _model_class(kind: str) -> type[torch.nn.Module]:
+    if kind == "representation":
+        return DecisionModel
+    if kind == "points":
+        from multigrasp.models.features import PointDecisionModel
+
+        return PointDecisionModel
+    raise ValueError(f"input must be 'representation' or 'points', not {kind!r}")
 
 
 @contextmanager
@@ -314,7 +365,7 @@ def train(
     from multigrasp.models.evaluate import evaluate_model
 
     dims = hand_dims(hand)
-    data = load_trials(trials, hand, dims)
+    data = load_trials(trials, hand, dims, points=cfg.input == "points")
     n_hold = default_holdout(len(data)) if holdout is None else holdout
     train_idx, hold_idx = split(len(data), n_hold, cfg.seed)
     train_idx = subset(train_idx, limit, cfg.seed)
@@ -325,7 +376,7 @@ def train(
         "hand": hand,
         "representation": "analytic-v1",
         "training_data": {
-            "store": str(Path(trials).resolve()),
+            "store": Path(trials).as_posix(),
             "size": len(train_set),
             "sha256": train_set.sha256(),
             "trial_ids_sha256": train_set.ids_sha256(),
@@ -363,6 +414,11 @@ def _command(trials, hand, cfg: TrainConfig, out, holdout, limit) -> str:
     argv = ["multigrasp", "train", "--trials", str(trials), "--hand", hand]
     argv += ["--epochs", str(cfg.epochs), "--batch", str(cfg.batch_size), "--lr", str(cfg.lr)]
     argv += ["--hidden", str(cfg.hidden), "--seed", str(cfg.seed)]
+    argv += ["--milestones", *map(str, cfg.milestones)]
+    if cfg.weight_decay:
+        argv += ["--weight-decay", str(cfg.weight_decay)]
+    if cfg.input != "representation":
+        argv += ["--input", cfg.input]
     if holdout is not None:
         argv += ["--holdout", str(holdout)]
     if limit is not None:

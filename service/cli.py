@@ -113,6 +113,15 @@ def _add_sim_commands(sub) -> None:
     ben.add_argument("--scenes", type=int, default=10, help="plates to clear")
     ben.add_argument("--seed", type=int, default=0)
     ben.add_argument("--workers", type=int, default=2, help="processes clearing plates")
+    ben.add_argument(
+        "--weights",
+        default=None,
+        metavar="DIR",
+        help="checkpoint root for the model policy (DIR/<hand>/), default the shipped weights",
+    )
+    ben.add_argument(
+        "--categories", nargs="+", default=None, help="builtin categories only, e.g. adversarial"
+    )
     ben.add_argument("--json", default=None, metavar="OUT", help="also write the summary here")
     ben.set_defaults(func=_cmd_sim_bench)
 
@@ -144,10 +153,20 @@ def _cmd_sim_collect(args) -> int:
 
 def _cmd_sim_bench(args) -> int:
     from multigrasp.sim.bench import bench, format_report, write_json
+    from multigrasp.sim.clearing import ObjectSource
+
+    try:
+        ObjectSource(args.objects, tuple(args.categories) if args.categories else None)
+    except ValueError as exc:
+        print(f"multigrasp: error: {exc}", file=sys.stderr)
+        return 2
+    if args.weights is not None and not Path(args.weights).is_dir():
+        print(f"multigrasp: error: --weights {args.weights} is not a directory", file=sys.stderr)
+        return 2
 
     r = bench(
         args.policy, scenes=args.scenes, seed=args.seed, objects=args.objects,
-        workers=args.workers,
+        workers=args.workers, weights=args.weights, categories=args.categories,
     )  # fmt: skip
     print(format_report(r))
     if args.json:
@@ -228,6 +247,13 @@ def _add_training_commands(sub) -> None:
     train.add_argument(
         "--milestones", type=int, nargs="*", default=[12, 16], help="epochs of ×0.1 lr decay"
     )
+    train.add_argument("--weight-decay", type=float, default=0.0, help="Adam L2 penalty")
+    train.add_argument(
+        "--input",
+        choices=["representation", "points"],
+        default="representation",
+        help="what the model reads: the representation, or raw neighbourhoods (the ablation)",
+    )
     train.add_argument("--limit", type=int, default=None, help="train on N random trials")
     train.add_argument("--seed", type=int, default=0, help="seeds split, subset, init, order")
     train.add_argument(
@@ -269,6 +295,8 @@ def _cmd_train(args) -> int:
         lr=args.lr,
         milestones=tuple(args.milestones),
         hidden=args.hidden,
+        weight_decay=args.weight_decay,
+        input=args.input,
         seed=args.seed,
         progress=not args.no_progress,
     )
@@ -276,6 +304,9 @@ def _cmd_train(args) -> int:
         print(
             "multigrasp: error: --epochs, --batch, --hidden and --lr must be > 0", file=sys.stderr
         )
+        return 2
+    if cfg.weight_decay < 0:
+        print("multigrasp: error: --weight-decay must be >= 0", file=sys.stderr)
         return 2
     report = train(args.trials, args.hand, cfg, args.out, holdout=args.holdout, limit=args.limit)
     card = report.card

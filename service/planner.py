@@ -24,8 +24,9 @@ from multigrasp.errors import InvalidParameterError
 from multigrasp.hands.hand import Hand, get_hand
 from multigrasp.hands.profile import shipped_profiles
 from multigrasp.models.decision import DecisionPolicy, load_checkpoint
+from multigrasp.models.features import seed_neighbourhoods
 from multigrasp.models.representation.analytic import AnalyticRepresentation
-from multigrasp.models.representation.base import Representation
+from multigrasp.models.representation.base import Representation, grasp_rotation
 from multigrasp.service import collision
 from multigrasp.service.grasps import GraspArray, frame_pose
 from multigrasp.service.preprocess import SceneCloud, Workspace, preprocess, select_seeds
@@ -196,7 +197,9 @@ class Planner:
         cone = [_in_approach_cone(scene, p.rep, opts.max_approach_angle) for p in parts]
         table = self.feasibility(hand)
         scores = [
-            _cell_scores(p.rep, hand, allowed, decision, opts.mode, rng, ok, table)
+            _cell_scores(
+                p.rep, hand, allowed, decision, opts.mode, rng, ok, table, scene.raw_points
+            )
             for p, ok in zip(parts, cone, strict=True)
         ]
         cells = [
@@ -428,10 +431,12 @@ def _cell_scores(
     rng,
     seed_ok: np.ndarray,
     table: FeasibilityTable,
+    raw_points: np.ndarray,
 ) -> np.ndarray:
     """(M,A,D,C) ranking score per cell; 0 where the parallel grasp is infeasible, the hand
     cannot pre-shape that type at that width and depth, or the seed's approach is outside the
-    cone (seed_ok (M,) False)."""
+    cone (seed_ok (M,) False). raw_points (R,3): the observed cloud, for a decision model that
+    reads raw neighbourhoods (the ablation's) instead of the representation."""
     M, A, D = rep.scores.shape
     C = len(hand.grasp_types)
     depth = np.broadcast_to(rep.depths[None, None, :], rep.widths.shape)
@@ -456,13 +461,22 @@ def _cell_scores(
         out[m, a, d, types] = cand[m, a, d]
         return out
     if decision is not None:
-        score = decision.predict(rep.features())
+        score = decision.predict(_decision_input(decision, rep, hand, raw_points))
     else:
         d_idx = np.broadcast_to(np.arange(D)[None, None, :], (M, A, D))
         score = rep.scores[..., None] * type_prior(hand, rep.widths, d_idx, D)
         # Ties (saturated scores) go to the deeper cell: more of the fingers holds the object.
         score = score * (1.0 - DEPTH_TIE_BREAK * (D - 1 - d_idx))[..., None]
     return np.where(valid, score, 0.0).astype(np.float32)
+
+
+def _decision_input(decision, rep: Representation, hand: Hand, raw_points: np.ndarray):
+    """What the decision model reads: the representation features (M,A,D,2), or for a
+    ``"points"`` model the seeds' raw neighbourhoods (M,K,3) in their angle-0 grasp frames."""
+    if decision.input != "points":
+        return rep.features()
+    frames = grasp_rotation(rep.views, np.zeros(len(rep.views), np.float32))
+    return seed_neighbourhoods(raw_points, rep.points, frames, hand.max_width)
 
 
 def _top_cells(scores: np.ndarray, k: int, part_index: int, per_seed: int) -> np.ndarray:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import time
 from collections import Counter, deque
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -36,8 +37,13 @@ def bench(
     objects: str = "builtin",
     workers: int = 2,
     progress: bool = False,
+    weights: str | None = None,
+    categories: tuple[str, ...] | None = None,
 ) -> dict:
     """Clear plates ``0..scenes-1`` of run ``seed`` with ``policy`` and summarise.
+
+    ``weights``: a checkpoint root for the model policy's decision model (``<weights>/<hand>``;
+    default the shipped one); ``categories``: builtin categories to draw objects from.
 
     Returns:
         A JSON-able dict: ``policy``, ``success_rate`` (successes / executed trials),
@@ -50,7 +56,9 @@ def bench(
         ``trials_per_s`` (wall clock, all workers) and ``trials_per_s_per_worker``.
     """
     pol = POLICIES[policy]
-    src = ObjectSource(objects)
+    if weights is not None:
+        pol = replace(pol, weights=str(weights))
+    src = ObjectSource(objects, tuple(categories) if categories else None)
     plates: list[Plate] = []
     t0 = time.perf_counter()
     with PlateRunner(seed, pol, src, workers) as runner:
@@ -68,7 +76,9 @@ def bench(
             if progress:
                 print(f"  plate {len(plates)}/{scenes}", flush=True)
     wall = time.perf_counter() - t0
-    return summarise(plates, policy, pol.hand, seed, src, wall, runner.workers)
+    summary = summarise(plates, policy, pol.hand, seed, src, wall, runner.workers)
+    summary["weights"] = pol.weights
+    return summary
 
 
 def summarise(
@@ -107,6 +117,7 @@ def summarise(
         "scenes": len(plates),
         "seed": int(seed),
         "objects": src.spec,
+        "categories": list(src.categories) if src.categories else None,
         "objects_total": sum(p.num_objects for p in plates),
         "picked": sum(p.picked for p in plates),
         "cleared_plates": sum(p.picked == p.num_objects for p in plates),

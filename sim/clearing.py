@@ -33,12 +33,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-
 from scipy.spatial.transform import Rotation
 
 from multigrasp.hands.hand import Hand, get_hand
-from multigrasp.models.features import grasp_frame_neighbourhood
-from multigrasp.models.representation.analytic import voxel_representatives
+from multigrasp.models.features import seed_neighbourhoods
 
 from .camera import DepthCamera
 from .objects import CATEGORIES, SimObject, load_objects
@@ -68,11 +66,16 @@ PLAN_SEEDS = 512
 
 @dataclass(frozen=True)
 class Policy:
-    """Which hand executes and how the planner ranks (``mode`` = exploit | explore)."""
+    """Which hand executes and how the planner ranks (``mode`` = exploit | explore).
+
+    ``weights``: a checkpoint root (``<weights>/<hand>/model.safetensors``) for the planner's
+    decision model instead of the shipped ``models/weights`` (e.g. a model trained on fewer
+    trials); None keeps the shipped one."""
 
     name: str
     hand: str
     mode: str
+    weights: str | None = None
 
 
 POLICIES: dict[str, Policy] = {
@@ -88,11 +91,22 @@ class ObjectSource:
 
     Attributes:
         spec: ``"builtin"`` or a folder of OBJ/STL/PLY/URDF files.
-        tag: short, stable name of the set (part of every trial id): ``"builtin"`` or
-            ``"dir-<hash of the files' relative paths and sizes>"``.
+        categories: builtin categories to draw from (None: all six); builtin only.
+        tag: short, stable name of the set (part of every trial id): ``"builtin"`` (or
+            ``"builtin-<categories>"``) or ``"dir-<hash of the files' relative paths and
+            sizes>"``.
     """
 
     spec: str = "builtin"
+    categories: tuple[str, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.categories is not None:
+            unknown = sorted(set(self.categories) - set(CATEGORIES))
+            if not self.builtin:
+                raise ValueError("categories select builtin objects only")
+            if unknown or not self.categories:
+                raise ValueError(f"unknown categories {unknown}; choose from {list(CATEGORIES)}")
 
     @property
     def builtin(self) -> bool:
@@ -101,7 +115,7 @@ class ObjectSource:
     @property
     def tag(self) -> str:
         if self.builtin:
-            return "builtin"
+            return "builtin" + ("-" + "-".join(self.categories) if self.categories else "")
         root = Path(self.spec)
         h = hashlib.sha1()
         for p in sorted(q for q in root.rglob("*") if q.is_file()):
@@ -132,7 +146,7 @@ class Attempt:
         target_name, target_category: that object's name and category ("" if none).
         features: (A,D,2) float32 representation of the executed grasp's seed (None if none).
         neighbourhood: (K,3) float32 the seed's raw local points in its angle-0 grasp frame,
-            / max_width (``models.features.grasp_frame_neighbourhood``; the ablation's input).
+            / max_width (``models.features.seed_neighbourhoods``; the ablation's input).
         a, d, c: the executed grasp's angle, depth and grasp-type indices.
         score: its ranking score.
         sim_time: simulated seconds of the trial (0 without one).
@@ -200,17 +214,21 @@ def _sub_seed(scene_seed: int, attempt: int, stream: int) -> int:
 
 
 def make_plate(
-    seed: int, index: int, objects: Sequence[SimObject] | None = None
+    seed: int,
+    index: int,
+    objects: Sequence[SimObject] | None = None,
+    categories: Sequence[str] | None = None,
 ) -> tuple[int, Scene]:
     """(scene seed, scene) of plate ``index``: 1..MAX_OBJECTS objects resting on the table.
 
-    ``objects`` None draws from the builtin categories (``make_scene``); otherwise objects are
-    drawn with replacement from the given list and placed like ``make_scene`` places them.
+    ``objects`` None draws from the builtin ``categories`` (default all, ``make_scene``);
+    otherwise objects are drawn with replacement from the given list and placed like
+    ``make_scene`` places them.
     """
     s = plate_seed(seed, index)
     n = int(np.random.default_rng([s, 0]).integers(1, MAX_OBJECTS + 1))
     if objects is None:
-        return s, make_scene(seed=s, num_objects=n, categories=CATEGORIES)
+        return s, make_scene(seed=s, num_objects=n, categories=categories or CATEGORIES)
     return s, _scene_of(s, n, objects)
 
 
@@ -263,6 +281,7 @@ def clear_plate(
     objects: Sequence[SimObject] | None = None,
     max_failures: int = MAX_FAILURES,
     max_attempts: int | None = None,
+    categories: Sequence[str] | None = None,
 ) -> Plate:
     """Clear plate ``index`` of the run seeded ``seed`` with ``policy``.
 
@@ -272,13 +291,14 @@ def clear_plate(
         objects: object pool of an ``--objects DIR`` run, None for builtin.
         max_failures: attempts in a row without a success that end the plate.
         max_attempts: hard cap on attempts (default 4 × objects + max_failures).
+        categories: builtin categories of the plate's objects (default all).
 
     Returns:
         The ``Plate`` with every attempt, in order.
     """
     t_plate = time.perf_counter()
     hand = hand or get_hand(policy.hand)
-    scene_seed, scene = make_plate(seed, index, objects)
+    scene_seed, scene = make_plate(seed, index, objects, categories)
     n = len(scene.objects)
     plate = Plate(
         index, scene_seed, n, [o.name for o in scene.objects], [o.category for o in scene.objects]
@@ -379,16 +399,15 @@ def _attempt(
 
 
 def _neighbourhood(points: np.ndarray, g, hand: Hand) -> np.ndarray:
-    """(K,3) raw local points of grasp 0's seed in its angle-0 frame (see ``Attempt``).
-
-    The rendered cloud (camera frame, the table included) is thinned to one point per 5 mm
-    voxel, the planner's resolution, within reach of the hand around the grasp point."""
+    """(K,3) raw local points of grasp 0's seed in its angle-0 frame (see ``Attempt``), from
+    the rendered cloud (camera frame) within reach of the hand around the grasp point."""
     centre = np.asarray(g.translation[0], np.float64)
     near = points[np.einsum("ij,ij->i", points - centre, points - centre) < _REACH**2]
-    near = near[voxel_representatives(near, 0.005)] if len(near) else centre[None]
     theta = float(g.angle_index[0]) * np.pi / g.features.shape[1]
-    frame0 = np.asarray(g.rotation[0], np.float64) @ Rotation.from_rotvec([-theta, 0, 0]).as_matrix()
-    return grasp_frame_neighbourhood(near, centre, frame0, hand.max_width)
+    frame0 = (
+        np.asarray(g.rotation[0], np.float64) @ Rotation.from_rotvec([-theta, 0, 0]).as_matrix()
+    )
+    return seed_neighbourhoods(near, centre[None], frame0[None], hand.max_width)[0]
 
 
 _REACH = 0.1  # m: radius of the raw points a neighbourhood is drawn from
@@ -410,10 +429,14 @@ _WORKER: dict = {}  # per process: the policy's planner, hand and object pool
 
 
 def _init_worker(policy: Policy, objects: ObjectSource) -> None:
-    from multigrasp.service.planner import Planner
+    from multigrasp.service.planner import WEIGHTS_DIR, Planner
 
-    planner = _WORKER.get("planner") or Planner()  # the planner holds no per-policy state
+    weights = policy.weights or WEIGHTS_DIR
+    planner = _WORKER.get("planner")
+    if planner is None or _WORKER.get("weights") != weights:  # else reuse: it loads in seconds
+        planner = Planner(weights_dir=weights)
     _WORKER.update(
+        weights=weights,
         policy=policy,
         source=objects,
         planner=planner,
@@ -424,7 +447,10 @@ def _init_worker(policy: Policy, objects: ObjectSource) -> None:
 
 def _run_plate(seed: int, index: int) -> Plate:
     w = _WORKER
-    return clear_plate(seed, index, w["policy"], w["planner"], w["hand"], w["objects"])
+    cats = w["source"].categories
+    return clear_plate(
+        seed, index, w["policy"], w["planner"], w["hand"], w["objects"], categories=cats
+    )
 
 
 class _Now:

@@ -8,8 +8,9 @@ like a real arm controller:
 1. approach: the target slides from the pre-grasp to the grasp pose; if the wrist is then not
    within ``blocked_tolerance`` of it (contact held it back) the trial ends as ``"blocked"``;
 2. close: the finger servo targets ramp together from ``q_preshape`` to ``q_grasp``, the
-   slowest actuator at its ``max_speed``, so all contacts arrive at once; ``q_grasp`` lies past contact, so the torque-limited fingers stop on the object
-   and squeeze with at most ``max_force`` each;
+   slowest actuator at its ``max_speed``, so all contacts arrive at once; ``q_grasp`` lies past
+   contact, so the torque-limited fingers stop on the object and squeeze with at most
+   ``max_force`` each;
 3. lift the wrist ``lift_height`` (0.2 m) straight up (world +z);
 4. hold ``hold_time`` (1 s) while shaking ±``shake_amplitude`` (2 cm) at ``shake_frequency``
    (2 Hz) along a horizontal direction drawn from ``rng``.

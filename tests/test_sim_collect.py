@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 from multigrasp.hands.hand import get_hand
+from multigrasp.models.features import NEIGHBOURS, unpack_neighbourhood
 from multigrasp.service.cli import main
-from multigrasp.sim.clearing import make_plate, plate_seed
+from multigrasp.sim.clearing import ObjectSource, make_plate, plate_seed
 from multigrasp.sim.collect import collect, trial_id
 from multigrasp.trials import TrialStore
 
@@ -46,6 +47,22 @@ def test_plates_are_pure_functions_of_the_seed():
     assert all(np.array_equal(p, q) for p, q in zip(a.poses, b.poses, strict=True))
 
 
+def test_builtin_categories_select_the_plates_objects():
+    _, scene = make_plate(SEED, 3, categories=("adversarial",))
+    assert {o.category for o in scene.objects} == {"adversarial"}
+    assert ObjectSource("builtin", ("adversarial",)).tag == "builtin-adversarial"
+    with pytest.raises(ValueError, match="unknown categories"):
+        ObjectSource("builtin", ("cutlery",))
+
+
+def test_bench_rejects_unknown_category_and_missing_weights(tmp_path, capsys):
+    args = ["sim", "bench", "--scenes", "1", "--workers", "1"]
+    assert main([*args, "--categories", "cutlery"]) == 2
+    assert "unknown categories" in capsys.readouterr().err
+    assert main([*args, "--weights", str(tmp_path / "none")]) == 2
+    assert "not a directory" in capsys.readouterr().err
+
+
 def test_collect_writes_trials_with_shapes_and_fields(full):
     db, stats = full
     assert stats.trials == stats.written == N and stats.present == 0
@@ -67,6 +84,9 @@ def test_collect_writes_trials_with_shapes_and_fields(full):
         assert m["scene_seed"] == plate_seed(SEED, m["scene_index"])
         assert tid == trial_id("inspire", "builtin", SEED, m["scene_index"], m["trial"])
         assert (m["reason"] == "ok") == bool(t.success[list(t.trial_id).index(tid)])
+        local = unpack_neighbourhood(m["neighbourhood"])  # the ablation's input
+        assert local.shape == (NEIGHBOURS, 3) and np.isfinite(local).all()
+        assert np.abs(local[0]).max() < 0.1  # nearest first: the seed's own voxel
 
 
 def test_second_run_writes_nothing(full):

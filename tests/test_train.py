@@ -171,6 +171,60 @@ def test_planner_uses_the_trained_checkpoint(trained):
     assert result.models["decision"] == f"decision-{HAND}"
 
 
+def _write_points_store(path, n: int = 300, seed: int = 0) -> None:
+    """Trials with a stored neighbourhood whose outcome is a rule of the points alone: wide
+    point spreads along the closing axis fail (the representation features are noise)."""
+    from multigrasp.models.features import NEIGHBOURS, pack_neighbourhood
+
+    dims = hand_dims(HAND)
+    rng = np.random.default_rng(seed)
+    with TrialStore(path) as store:
+        for i in range(n):
+            spread = rng.uniform(0.1, 0.9)
+            pts = rng.normal(0, 1, (NEIGHBOURS, 3)) * [0.1, spread, 0.1]
+            store.insert(
+                Trial(
+                    hand=HAND,
+                    representation=rng.uniform(0, 1, (dims.num_angles, dims.num_depths, 2)),
+                    angle_index=0,
+                    depth_index=0,
+                    grasp_type_index=0,
+                    success=bool(spread < 0.5),
+                    source="synthetic",
+                    trial_id=f"pts-{i:05d}",
+                    metadata={"neighbourhood": pack_neighbourhood(pts)},
+                )
+            )
+
+
+def test_points_ablation_trains_and_plans(tmp_path):
+    from multigrasp.service.planner import Planner
+
+    path = tmp_path / "pts.sqlite"
+    _write_points_store(path)
+    cfg = TrainConfig(seed=0, input="points", **FAST)
+    report = train(path, HAND, cfg, tmp_path / "w" / HAND, holdout=60)
+    assert "--input points" in report.card["command"]
+    losses = report.fit.epoch_loss
+    assert losses[-1] < 0.7 * losses[0]
+    assert report.card["metrics"]["accuracy"] > 0.8  # the rule is in the points only
+    model, card = load_checkpoint(tmp_path / "w" / HAND, HAND, *hand_dims(HAND).__dict__.values())
+    assert model.input == card["input"] == "points"
+    # the planner feeds such a model raw neighbourhoods
+    rng = np.random.default_rng(0)
+    box = rng.uniform([-0.02, -0.02, 0.46], [0.02, 0.02, 0.5], (4000, 3))
+    table = np.c_[rng.uniform(-0.15, 0.15, (6000, 2)), np.full(6000, 0.5)]
+    result = Planner(weights_dir=tmp_path / "w").plan(
+        np.vstack([box, table]), hand=HAND, seed=0, collision_check=False
+    )
+    assert result.models["ranking"] == "decision-model" and len(result.grasps) > 0
+
+
+def test_points_ablation_needs_stored_neighbourhoods(store):
+    with pytest.raises(TrainingDataError, match="neighbourhood"):
+        train(store, HAND, TrainConfig(input="points", **FAST), None)
+
+
 def test_learning_curve_and_plot(store, tmp_path):
     cfg = TrainConfig(seed=0, **{**FAST, "epochs": 2})
     points, info = learning_curve(store, HAND, cfg, sizes=(100, 250), repeats=2, holdout=100)
@@ -190,18 +244,26 @@ def test_auc_matches_pairwise_definition():
 def test_point_feature_ablation_model_shapes_and_blob():
     from multigrasp.models.decision import masked_bce
     from multigrasp.models.features import (
+        NEIGHBOURS,
         PointDecisionModel,
-        grasp_frame_neighbourhood,
         pack_neighbourhood,
+        seed_neighbourhoods,
         unpack_neighbourhood,
     )
 
     rng = np.random.default_rng(0)
-    local = grasp_frame_neighbourhood(rng.normal(0, 0.03, (500, 3)), np.zeros(3), np.eye(3), 0.1)
-    assert local.shape == (256, 3) and local.dtype == np.float32
+    eye = np.eye(3)[None]
+    local = seed_neighbourhoods(rng.normal(0, 0.03, (500, 3)), np.zeros((1, 3)), eye, 0.1)[0]
+    assert local.shape == (NEIGHBOURS, 3) and local.dtype == np.float32
+    radii = np.linalg.norm(local, axis=1)
+    assert np.all(np.diff(radii) >= -1e-6)  # nearest first
     np.testing.assert_allclose(unpack_neighbourhood(pack_neighbourhood(local)), local, atol=2e-3)
-    short = grasp_frame_neighbourhood(rng.normal(0, 0.03, (10, 3)), np.zeros(3), np.eye(3), 0.1)
-    assert short.shape == (256, 3)
+    short = seed_neighbourhoods(rng.normal(0, 0.03, (10, 3)), np.zeros((1, 3)), eye, 0.1)[0]
+    assert short.shape == (NEIGHBOURS, 3)
+    # the grasp frame rotates the points: a quarter turn about z swaps x and y
+    R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])[None]
+    turned = seed_neighbourhoods(np.array([[0.05, 0.0, 0.0]]), np.zeros((1, 3)), R, 0.1)[0, 0]
+    np.testing.assert_allclose(turned, [0.0, -0.5, 0.0], atol=1e-6)
     dims = hand_dims(HAND)
     torch.manual_seed(0)
     model = PointDecisionModel(dims.num_angles, dims.num_depths, dims.num_types, hidden=32)
@@ -209,7 +271,7 @@ def test_point_feature_ablation_model_shapes_and_blob():
     out = model(pts)
     assert out.shape == (2, dims.num_angles, dims.num_depths, dims.num_types)
     # Permuting the points does not change the output (max-pool).
-    assert torch.allclose(out, model(pts[:, torch.randperm(256)]), atol=1e-6)
+    assert torch.allclose(out, model(pts[:, torch.randperm(NEIGHBOURS)]), atol=1e-6)
     zero = torch.zeros(2, dtype=torch.long)
     masked_bce(out, zero, zero, zero, torch.tensor([1.0, 0.0])).backward()
     assert model.encoder.point_mlp[0].weight.grad.abs().sum() > 0
