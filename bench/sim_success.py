@@ -1,8 +1,20 @@
-"""Closed-loop grasp success in simulation: the exploration policy vs. the two-finger baseline.
+"""Closed-loop grasp success in simulation: explore vs. decision models vs. the two-finger
+baseline, and the representation ablation (issues 4 and 5).
 
-Runs ``multigrasp sim bench`` (plate clearing in MuJoCo, planner in-process) for each policy on
-the same builtin mixed plates and writes the ``sim_success`` section of bench/RESULTS.md.
-Usage: python bench/sim_success.py [--scenes 12] [--seed 0] [--workers 2]
+Trains, into a temporary folder and on the same held-out split as the shipped model, the
+decision model on 500 trials and the ablation's point-feature model on all training trials of
+``--trials``; then runs ``multigrasp sim bench`` on the same plates (seed ``--seed``; the
+training set came from other seeds, so every object is unseen) for
+
+* explore (the data-collection policy), two-finger (parallel jaw, best antipodal grasp);
+* model-500 and the shipped model (its card says how many trials), representation input;
+* points: the same decision model fed raw neighbourhoods (the paper's ablation);
+
+on the mixed builtin set and on the adversarial category alone, and writes the
+``sim_success`` section of bench/RESULTS.md.
+
+Usage: python bench/sim_success.py [--trials models/data/inspire-explore.db] [--scenes 30]
+       [--adversarial-scenes 15] [--seed 0] [--workers 2]
 """
 
 from __future__ import annotations
@@ -17,60 +29,102 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import table, write_section  # noqa: E402
 
-POLICIES = ("explore", "model", "two-finger")
+ROOT = Path(__file__).resolve().parent.parent
+SHIPPED = ROOT / "models" / "weights"
+CLI = [sys.executable, "-m", "multigrasp.service.cli"]
 
 
-def run(policy: str, scenes: int, seed: int, workers: int) -> dict:
+def _train(trials: str, out: Path, *extra: str) -> dict:
+    cmd = [*CLI, "train", "--trials", trials, "--hand", "inspire", "--no-progress",
+           "--out", str(out / "inspire"), *extra]  # fmt: skip
+    subprocess.run(cmd, check=True)
+    return json.loads((out / "inspire" / "model_card.json").read_text())
+
+
+def _bench(policy: str, args, weights: Path | None, categories: list[str] | None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.json"
-        cmd = [sys.executable, "-m", "multigrasp.service.cli", "sim", "bench", "--policy", policy,
-               "--scenes", str(scenes), "--seed", str(seed), "--workers", str(workers),
+        scenes = args.adversarial_scenes if categories else args.scenes
+        cmd = [*CLI, "sim", "bench", "--policy", policy, "--scenes", str(scenes),
+               "--seed", str(args.seed), "--workers", str(args.workers),
                "--json", str(out)]  # fmt: skip
+        if weights is not None:
+            cmd += ["--weights", str(weights)]
+        if categories:
+            cmd += ["--categories", *categories]
         subprocess.run(cmd, check=True)
         return json.loads(out.read_text())
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--scenes", type=int, default=12)
+    ap.add_argument("--trials", default=str(ROOT / "models" / "data" / "inspire-explore.db"))
+    ap.add_argument("--scenes", type=int, default=30)
+    ap.add_argument("--adversarial-scenes", type=int, default=15)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
-    res = [run(p, args.scenes, args.seed, args.workers) for p in POLICIES]
-    rows = [
-        [r["policy"], r["hand"], r["ranking"], r["trials"], r["successes"],
-         100.0 * r["success_rate"], f"{r['picked']}/{r['objects_total']}", r["no_grasp"],
-         r["picks_per_hour"], r["plan_ms_median"], f"{r['trials_per_s_per_worker']:.2f}"]
-        for r in res
-    ]  # fmt: skip
-    head = [
-        "policy", "hand", "ranking", "trials", "successes", "success %", "picked/objects",
-        "attempts w/o grasp", "picks/h (sim)", "plan ms median", "trials/s per worker",
-    ]  # fmt: skip
-    cats = sorted({c for r in res for c in r["per_category"]})
+    shipped = json.loads((SHIPPED / "inspire" / "model_card.json").read_text())
+    n_shipped = shipped["training_data"]["size"]
+    with tempfile.TemporaryDirectory() as tmp:
+        small, points = Path(tmp) / "m500", Path(tmp) / "points"
+        _train(args.trials, small, "--limit", "500")
+        card_p = _train(args.trials, points, "--input", "points")
+        runs = [  # (label, policy, weights)
+            ("explore", "explore", None),
+            ("two-finger", "two-finger", None),
+            ("model-500", "model", small),
+            (f"model-{n_shipped} (shipped)", "model", None),
+            (f"points-{card_p['training_data']['size']} (ablation)", "model", points),
+        ]
+        mixed = [(lab, _bench(pol, args, w, None)) for lab, pol, w in runs]
+        adv = [(lab, _bench(pol, args, w, ["adversarial"])) for lab, pol, w in runs]
+
+    head = ["policy", "hand", "ranking", "trials", "successes", "success %",
+            "picked/objects", "attempts w/o grasp", "picks/h (sim)", "plan ms median",
+            "trials/s per worker"]  # fmt: skip
+
+    def rows(res):
+        return [
+            [lab, r["hand"], r["ranking"], r["trials"], r["successes"], 100.0 * r["success_rate"],
+             f"{r['picked']}/{r['objects_total']}", r["no_grasp"], r["picks_per_hour"],
+             r["plan_ms_median"], f"{r['trials_per_s_per_worker']:.2f}"]
+            for lab, r in res
+        ]  # fmt: skip
+
+    cats = sorted({c for _, r in mixed for c in r["per_category"]})
     cat_rows = [
         [c] + [
             f"{100 * r['per_category'][c]['success_rate']:.0f} % "
             f"({r['per_category'][c]['successes']}/{r['per_category'][c]['trials']})"
             if c in r["per_category"] else "–"
-            for r in res
+            for _, r in mixed
         ]
         for c in cats
     ]  # fmt: skip
     outcomes = "; ".join(
-        f"{r['policy']}: " + ", ".join(f"{k} {v}" for k, v in r["reasons"].items()) for r in res
+        f"{lab}: " + ", ".join(f"{k} {v}" for k, v in r["reasons"].items()) for lab, r in mixed
     )
     body = "\n\n".join(
         [
-            table(head, rows),
-            table(["category (target object)", *POLICIES], cat_rows),
-            f"{args.scenes} plates (seed {args.seed}, 1–12 builtin objects each, all six "
-            "categories), cleared until empty or 3 failures in a row; both policies see the same "
-            "plates. Success = executed trials that lift the object 0.2 m and keep it through a "
-            "1 s shaken hold. Picks/h count simulated trial time plus 2.24 s per attempt of "
-            "unsimulated arm motion (the paper's grasp-and-place); planning is not added. "
-            f"Trials/s per worker is wall clock over {args.workers} worker processes, including "
-            f"rendering, planning, physics and settling. Outcomes — {outcomes}.",
+            f"**Mixed builtin set** ({args.scenes} plates, seed {args.seed}, 1–12 objects each, "
+            "all six categories):",
+            table(head, rows(mixed)),
+            "Success per category of the target object (mixed set):",
+            table(["category", *(lab for lab, _ in mixed)], cat_rows),
+            f"**Adversarial category only** ({args.adversarial_scenes} plates, seed {args.seed}):",
+            table(head, rows(adv)),
+            "Every policy sees the same plates, cleared until empty or 3 failures in a row. The "
+            "decision models were trained on trials collected on other seeds' plates (procedural "
+            "objects: every object here is unseen). model-500: the decision model trained on a "
+            "seeded 500-trial subset; points: the same decision model behind a PointNet over "
+            f"the seed's {card_p['training_data']['size']}-trial raw neighbourhoods (the "
+            "paper's ablation), same split. Success = executed trials that lift the object "
+            "0.2 m and keep it through a 1 s shaken hold. Picks/h count simulated trial time "
+            "plus 2.24 s per attempt of unsimulated arm motion (the paper's grasp-and-place); "
+            f"planning is not added. Trials/s per worker is wall clock over {args.workers} "
+            "worker processes, including rendering, planning, physics and settling. Outcomes "
+            f"(mixed) — {outcomes}.",
         ]
     )
     write_section("sim_success", body)

@@ -3,6 +3,14 @@
 DESIGN §7 / the paper's decision model: seven fully connected layers with one skip connection,
 input A×D×2 (scores, widths / max_width), output logits A×D×C for the hand's C grasp types.
 Trained with binary cross-entropy on the one tried cell per trial; every other cell is masked.
+
+``angle_shared`` (ours, not the paper's): the representation is circular, so turning the grasp
+by one angle step is rolling the A axis by one. The shared model computes the D×C logits of
+angle a from the features rolled so that a comes first, with one set of weights for every angle:
+each trial then teaches all A angles instead of one, which is what a few hundred trials need.
+Rolling past the last angle swaps the grasp's sides, and the parallel grasp's scores and widths
+are the same from both sides, so the rolled input is exactly the representation as seen from
+the turned grasp.
 Checkpoints are ``model.safetensors`` + ``model_card.json``; loading never unpickles.
 """
 
@@ -38,19 +46,32 @@ class DecisionModel(nn.Module):
         num_depths: D.
         num_types: C grasp types of the hand.
         hidden: width of the hidden layers.
+        angle_shared: one set of weights for every angle (see the module docstring).
     """
 
     num_layers = 7
     input = "representation"  # what it reads: the (A,D,2) representation features
 
-    def __init__(self, num_angles: int, num_depths: int, num_types: int, hidden: int = 256):
+    def __init__(
+        self,
+        num_angles: int,
+        num_depths: int,
+        num_types: int,
+        hidden: int = 256,
+        angle_shared: bool = False,
+    ):
         super().__init__()
         self.num_angles, self.num_depths, self.num_types = num_angles, num_depths, num_types
         self.hidden = hidden
+        self.angle_shared = bool(angle_shared)
         dims = [num_angles * num_depths * 2] + [hidden] * 6
         pairs = zip(dims[:-1], dims[1:], strict=True)
         self.hidden_layers = nn.ModuleList(nn.Linear(i, o) for i, o in pairs)
-        self.head = nn.Linear(hidden, num_angles * num_depths * num_types)
+        out_angles = 1 if self.angle_shared else num_angles
+        self.head = nn.Linear(hidden, out_angles * num_depths * num_types)
+        # roll[a] lists the angle indices in the order angle a sees them (a first)
+        roll = (torch.arange(num_angles)[:, None] + torch.arange(num_angles)[None]) % num_angles
+        self.register_buffer("_roll", roll, persistent=False)
 
     def forward(self, features: torch.Tensor) -> torch.Tensor:
         """Logits for every cell.
@@ -62,7 +83,15 @@ class DecisionModel(nn.Module):
             (B,A,D,C) float32 logits.
         """
         b = features.shape[0]
-        h = features.reshape(b, -1)
+        if self.angle_shared:
+            rolled = features[:, self._roll]  # (B,A,A,D,2): row a = features seen from angle a
+            logits = self._mlp(rolled.reshape(b * self.num_angles, -1))
+            return logits.reshape(b, self.num_angles, self.num_depths, self.num_types)
+        return self._mlp(features.reshape(b, -1)).reshape(
+            b, self.num_angles, self.num_depths, self.num_types
+        )
+
+    def _mlp(self, h: torch.Tensor) -> torch.Tensor:
         skip = None
         for i, layer in enumerate(self.hidden_layers):
             h = layer(h)
@@ -71,7 +100,7 @@ class DecisionModel(nn.Module):
             h = F.relu(h)
             if i == 0:
                 skip = h
-        return self.head(h).reshape(b, self.num_angles, self.num_depths, self.num_types)
+        return self.head(h)
 
 
 def masked_bce(
@@ -126,6 +155,7 @@ def save_checkpoint(model: nn.Module, directory: str | Path, card: dict) -> Path
         num_types=model.num_types,
         hidden=model.hidden,
         input=model.input,
+        angle_shared=bool(getattr(model, "angle_shared", False)),
     )
     full.setdefault("created", datetime.now(timezone.utc).isoformat(timespec="seconds"))
     tensors = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
@@ -178,8 +208,11 @@ def load_checkpoint(
         state = load_file(str(weights_path))
     except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
         raise CheckpointError(f"weights {weights_path} are unreadable: {exc}") from exc
+    shared = card.get("angle_shared", False)
+    if not isinstance(shared, bool):
+        raise CheckpointError(f"model card in {root} has an invalid 'angle_shared': {shared!r}")
     model = _architecture(card.get("input", DecisionModel.input), root)(
-        num_angles, num_depths, num_types, hidden
+        num_angles, num_depths, num_types, hidden, angle_shared=shared
     )
     expected = model.state_dict()
     if set(state) != set(expected) or any(state[k].shape != expected[k].shape for k in expected):

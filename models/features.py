@@ -105,10 +105,19 @@ class PointDecisionModel(nn.Module):
 
     input = "points"
 
-    def __init__(self, num_angles: int, num_depths: int, num_types: int, hidden: int = 256):
+    def __init__(
+        self,
+        num_angles: int,
+        num_depths: int,
+        num_types: int,
+        hidden: int = 256,
+        angle_shared: bool = False,
+    ):
         super().__init__()
         self.num_angles, self.num_depths, self.num_types = num_angles, num_depths, num_types
         self.hidden = hidden
+        # The encoder's A×D×2 output has no circular meaning, so nothing is shared across it.
+        self.angle_shared = False
         self.encoder = PointFeatureEncoder(num_angles, num_depths)
         self.decision = DecisionModel(num_angles, num_depths, num_types, hidden)
 

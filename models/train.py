@@ -52,6 +52,8 @@ class TrainConfig:
         gamma: step decay factor.
         hidden: width of the decision model's hidden layers.
         weight_decay: Adam's L2 penalty (0 in the paper).
+        angle_shared: one set of decision-model weights for every angle (the representation
+            is circular; see ``models.decision``); representation input only.
         input: ``"representation"`` (the paper's model) or ``"points"`` (the ablation: a small
             PointNet over the seed's raw neighbourhood in front of the same decision model).
         seed: seeds init, split, subset and shuffles.
@@ -66,6 +68,7 @@ class TrainConfig:
     hidden: int = 256
     weight_decay: float = 0.0
     input: str = "representation"
+    angle_shared: bool = False
     seed: int = 0
     progress: bool = True
 
@@ -283,7 +286,7 @@ def fit(data: TrialSet, dims: Dims, cfg: TrainConfig) -> FitResult:
     history: list[float] = []
     with _deterministic(cfg.seed) as gen:
         model = _model_class(cfg.input)(
-            dims.num_angles, dims.num_depths, dims.num_types, cfg.hidden
+            dims.num_angles, dims.num_depths, dims.num_types, cfg.hidden, cfg.angle_shared
         )
         opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         sched = torch.optim.lr_scheduler.MultiStepLR(opt, list(cfg.milestones), cfg.gamma)
@@ -419,6 +422,8 @@ def _command(trials, hand, cfg: TrainConfig, out, holdout, limit) -> str:
         argv += ["--weight-decay", str(cfg.weight_decay)]
     if cfg.input != "representation":
         argv += ["--input", cfg.input]
+    if cfg.angle_shared:
+        argv += ["--angle-shared"]
     if holdout is not None:
         argv += ["--holdout", str(holdout)]
     if limit is not None:

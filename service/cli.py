@@ -254,6 +254,11 @@ def _add_training_commands(sub) -> None:
         default="representation",
         help="what the model reads: the representation, or raw neighbourhoods (the ablation)",
     )
+    train.add_argument(
+        "--angle-shared",
+        action="store_true",
+        help="one set of weights for every angle (the representation is circular)",
+    )
     train.add_argument("--limit", type=int, default=None, help="train on N random trials")
     train.add_argument("--seed", type=int, default=0, help="seeds split, subset, init, order")
     train.add_argument(
@@ -297,6 +302,7 @@ def _cmd_train(args) -> int:
         hidden=args.hidden,
         weight_decay=args.weight_decay,
         input=args.input,
+        angle_shared=args.angle_shared,
         seed=args.seed,
         progress=not args.no_progress,
     )

@@ -35,6 +35,34 @@ def test_forward_shape_and_layers():
     assert len(linears) == 7
 
 
+def test_angle_shared_model_is_equivariant_to_turning_the_grasp():
+    torch.manual_seed(0)
+    model = DecisionModel(A, D, C, hidden=32, angle_shared=True)
+    x = torch.rand(3, A, D, 2)
+    out = model(x)
+    assert out.shape == (3, A, D, C)
+    # rolling the representation by k angle steps rolls the logits by k
+    for k in (1, 5):
+        torch.testing.assert_close(model(torch.roll(x, -k, dims=1)), torch.roll(out, -k, dims=1))
+    linears = [m for m in model.modules() if isinstance(m, torch.nn.Linear)]
+    assert len(linears) == 7 and linears[-1].out_features == D * C
+
+
+def test_angle_shared_checkpoint_round_trip(tmp_path):
+    torch.manual_seed(0)
+    model = DecisionModel(A, D, C, hidden=32, angle_shared=True)
+    save_checkpoint(model, tmp_path, {"hand": "inspire"})
+    card = json.loads((tmp_path / CARD_FILE).read_text())
+    assert card["angle_shared"] is True and card["input"] == "representation"
+    loaded, _ = load_checkpoint(tmp_path, "inspire", A, D, C)
+    x = torch.rand(2, A, D, 2)
+    assert loaded.angle_shared and torch.equal(loaded(x), model(x))
+    card["angle_shared"] = "yes"
+    (tmp_path / CARD_FILE).write_text(json.dumps(card))
+    with pytest.raises(CheckpointError, match="angle_shared"):
+        load_checkpoint(tmp_path, "inspire", A, D, C)
+
+
 def test_untried_cells_get_zero_gradient():
     model = _model()
     logits = model(torch.rand(4, A, D, 2)).detach().requires_grad_(True)
