@@ -1,9 +1,11 @@
 """Learning curve of the decision model: held-out accuracy vs. training trials (paper Fig. 7).
 
 Sizes {100, 250, 500, 1000, 2000, 4500} (those the store has, plus "all") × 3 random subsets,
-one fixed held-out split (500, or 10 % below 1000 trials), the paper's training recipe. Writes
-the table into bench/RESULTS.md (section ``learning_curve``) and the plot next to it as
-bench/learning_curve.png.
+one fixed held-out split (500, or 10 % below 1000 trials), the paper's training recipe, for
+three models: the paper's (per-angle outputs), ours (one set of weights for every angle, the
+shipped architecture) and the ablation (raw point features; only where the store holds
+neighbourhoods). Writes the table into bench/RESULTS.md (section ``learning_curve``) and the
+plot next to it as bench/learning_curve.png.
 
 Usage: python bench/learning_curve.py --trials trials.db --hand inspire [--repeats 3]
        python bench/learning_curve.py --synthetic 5000   # planted-rule data, to check the code
@@ -52,19 +54,26 @@ def main() -> None:
         if args.synthetic:
             trials = str(Path(tmp) / "synthetic.sqlite")
             write_synthetic_trials(trials, args.synthetic, hand=args.hand, seed=args.seed)
-        cfg = TrainConfig(epochs=args.epochs, seed=args.seed, progress=False)
-        start = time.perf_counter()
-        points, info = learning_curve(
-            trials, args.hand, cfg, sizes=tuple(args.sizes), repeats=args.repeats
-        )
+        variants = {
+            "paper (per-angle outputs)": {},
+            "ours (angle-shared)": {"angle_shared": True},
+        }
+        if not args.synthetic:
+            variants["ablation (raw points)"] = {"input": "points"}
+        curves, start = {}, time.perf_counter()
+        for label, extra in variants.items():
+            cfg = TrainConfig(epochs=args.epochs, seed=args.seed, progress=False, **extra)
+            curves[label], info = learning_curve(
+                trials, args.hand, cfg, sizes=tuple(args.sizes), repeats=args.repeats
+            )
         wall = time.perf_counter() - start
 
     kind = "synthetic planted-rule" if args.synthetic else ", ".join(info["sources"])
     title = f"{args.hand}: held-out accuracy vs. training trials ({kind} data)"
-    plot_curve(points, PNG, base_rate=info["base_rate"], title=title)
+    plot_curve(curves, PNG, base_rate=info["base_rate"], title=title)
     (n_lo, v_lo), (n_all, v_all) = sorted(PAPER_ANCHORS.items())
     anchors = f"> {100 * v_lo:.0f} % at {n_lo} trials, {100 * v_all:.0f} % with all ({n_all})"
-    largest = points[-1]
+    largest = curves["ours (angle-shared)"][-1]
     note = (
         f"Data: {info['n_trials']} {args.hand} trials ({kind}); {info['n_train']} for training, "
         f"{info['n_holdout']} held out (one seeded split for every run). Held-out base rate "
@@ -74,8 +83,8 @@ def main() -> None:
         f"{args.repeats}× on a different random subset (seeds {args.seed}..."
         f"{args.seed + args.repeats - 1}), {args.epochs} epochs, Adam 1e-3, batch 128, "
         f"lr ×0.1 at epochs 12 and 16. Paper anchors (real robot): {anchors}. "
-        f"Training on all {largest.size} trials took {np.mean(largest.seconds):.1f} s per run on "
-        f"this CPU; the whole curve {wall:.0f} s. Plot: `bench/{PNG.name}`."
+        f"Training ours on all {largest.size} trials took {np.mean(largest.seconds):.1f} s per "
+        f"run on this CPU; all curves {wall:.0f} s. Plot: `bench/{PNG.name}`."
     )
     if args.synthetic:
         note += (
@@ -84,11 +93,9 @@ def main() -> None:
             "carries, and says nothing about the paper's numbers. Rerun with `--trials` on "
             "`multigrasp sim collect` output."
         )
+    rows = [[label, *row] for label, pts in curves.items() for row in curve_rows(pts)]
     body = (
-        table(CURVE_HEADER, curve_rows(points))
-        + "\n\n"
-        + note
-        + f"\n\n![learning curve]({PNG.name})"
+        table(["model", *CURVE_HEADER], rows) + "\n\n" + note + f"\n\n![learning curve]({PNG.name})"
     )
     write_section("learning_curve", body)
 

@@ -68,8 +68,18 @@ def main() -> None:
     n_shipped = shipped["training_data"]["size"]
     with tempfile.TemporaryDirectory() as tmp:
         small, points = Path(tmp) / "m500", Path(tmp) / "points"
-        _train(args.trials, small, "--limit", "500")
-        card_p = _train(args.trials, points, "--input", "points")
+        # the shipped model's recipe, on 500 trials / on raw points instead
+        t = shipped["training"]
+        recipe = ["--hidden", str(t["hidden"]), "--seed", str(t["seed"])]
+        _train(
+            args.trials,
+            small,
+            *recipe,
+            *(["--angle-shared"] if shipped.get("angle_shared") else []),
+            "--limit",
+            "500",
+        )
+        card_p = _train(args.trials, points, *recipe, "--input", "points")
         runs = [  # (label, policy, weights)
             ("explore", "explore", None),
             ("two-finger", "two-finger", None),

@@ -267,13 +267,17 @@ class DecisionPolicy:
         """``"representation"`` (features (M,A,D,2)) or ``"points"`` (neighbourhoods (M,K,3))."""
         return self.model.input
 
-    def predict(self, features: np.ndarray, batch_size: int = 4096) -> np.ndarray:
+    def predict(
+        self, features: np.ndarray, batch_size: int = 4096, needed: np.ndarray | None = None
+    ) -> np.ndarray:
         """Success probabilities for every cell.
 
         Args:
             features: (M,A,D,2) float32 representation features, or for a ``"points"`` model
                 (M,K,3) seed neighbourhoods (``models.features.seed_neighbourhoods``).
             batch_size: seeds per forward pass.
+            needed: optional (M,A) bool, the (seed, angle) rows the caller will read; an
+                angle-shared model computes only those (the others come back 0).
 
         Returns:
             (M,A,D,C) float32 probabilities in [0,1].
@@ -288,10 +292,27 @@ class DecisionPolicy:
                 f"features must be (M,{m.num_angles},{m.num_depths},2), got {feats.shape}"
             )
         out = np.empty((feats.shape[0], m.num_angles, m.num_depths, m.num_types), np.float32)
+        if needed is not None and getattr(m, "angle_shared", False):
+            return self._predict_rows(feats, np.asarray(needed, bool), batch_size, out)
         with torch.inference_mode():
             for lo in range(0, feats.shape[0], batch_size):
                 chunk = torch.from_numpy(np.ascontiguousarray(feats[lo : lo + batch_size]))
                 out[lo : lo + batch_size] = torch.sigmoid(m(chunk)).numpy()
+        return out
+
+    def _predict_rows(self, feats, needed, batch_size: int, out: np.ndarray) -> np.ndarray:
+        """The angle-shared model on the needed (seed, angle) rows only."""
+        m = self.model
+        out[:] = 0.0
+        seed, ang = np.nonzero(needed)
+        roll = m._roll.numpy()
+        step = batch_size * m.num_angles
+        with torch.inference_mode():
+            for lo in range(0, len(seed), step):
+                s, a = seed[lo : lo + step], ang[lo : lo + step]
+                rows = np.ascontiguousarray(feats[s[:, None], roll[a]].reshape(len(s), -1))
+                logits = m._mlp(torch.from_numpy(rows))
+                out[s, a] = torch.sigmoid(logits).numpy().reshape(len(s), m.num_depths, -1)
         return out
 
 

@@ -210,7 +210,7 @@ def learning_curve(
     """
     cfg = cfg or TrainConfig(progress=False)
     dims: Dims = hand_dims(hand)
-    data = load_trials(trials, hand, dims)
+    data = load_trials(trials, hand, dims, points=cfg.input == "points")
     n_hold = default_holdout(len(data)) if holdout is None else holdout
     train_idx, hold_idx = split(len(data), n_hold, cfg.seed)
     hold_set = data.take(hold_idx)
@@ -276,13 +276,14 @@ def markdown_table(header: list[str], rows: list[list]) -> str:
 
 
 def plot_curve(
-    points: list[CurvePoint],
+    points: list[CurvePoint] | dict[str, list[CurvePoint]],
     path: str | Path,
     base_rate: float | None = None,
     anchors: dict[int, float] | None = None,
     title: str = "Decision model: held-out accuracy vs. training trials",
 ) -> Path:
-    """Write the learning curve (mean ± std, log x) with the paper's anchors as a PNG."""
+    """Write the learning curve(s) (mean ± std, log x) with the paper's anchors as a PNG;
+    ``points`` is one curve or {label: curve}."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -290,11 +291,12 @@ def plot_curve(
 
     anchors = PAPER_ANCHORS if anchors is None else anchors
     fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
-    x = [p.size for p in points]
-    ax.errorbar(
-        x, [100 * p.mean for p in points], yerr=[100 * p.std for p in points],
-        marker="o", capsize=3, label="ours (mean ± std of runs)",
-    )  # fmt: skip
+    series = points if isinstance(points, dict) else {"ours": points}
+    for label, pts in series.items():
+        ax.errorbar(
+            [p.size for p in pts], [100 * p.mean for p in pts], yerr=[100 * p.std for p in pts],
+            marker="o", capsize=3, label=f"{label} (mean ± std of runs)",
+        )  # fmt: skip
     if anchors:
         ax.scatter(
             list(anchors), [100 * v for v in anchors.values()],

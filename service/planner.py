@@ -461,7 +461,8 @@ def _cell_scores(
         out[m, a, d, types] = cand[m, a, d]
         return out
     if decision is not None:
-        score = decision.predict(_decision_input(decision, rep, hand, raw_points))
+        needed = valid.any(axis=(2, 3))  # (M,A): rows of cells the ranking can use
+        score = decision.predict(_decision_input(decision, rep, hand, raw_points), needed=needed)
     else:
         d_idx = np.broadcast_to(np.arange(D)[None, None, :], (M, A, D))
         score = rep.scores[..., None] * type_prior(hand, rep.widths, d_idx, D)

@@ -46,6 +46,14 @@ def test_angle_shared_model_is_equivariant_to_turning_the_grasp():
         torch.testing.assert_close(model(torch.roll(x, -k, dims=1)), torch.roll(out, -k, dims=1))
     linears = [m for m in model.modules() if isinstance(m, torch.nn.Linear)]
     assert len(linears) == 7 and linears[-1].out_features == D * C
+    # the policy may compute only the (seed, angle) rows a caller reads
+    policy = DecisionPolicy(model, {"hand": "inspire"})
+    full = policy.predict(x.numpy())
+    needed = np.zeros((3, A), bool)
+    needed[0, 2] = needed[2, [0, 7]] = True
+    part = policy.predict(x.numpy(), needed=needed)
+    np.testing.assert_allclose(part[needed], full[needed], atol=1e-6)
+    assert np.all(part[~needed] == 0)
 
 
 def test_angle_shared_checkpoint_round_trip(tmp_path):
