@@ -107,9 +107,16 @@ def _pixel_directions(
     return d
 
 
+#: The simulator's depth stream: the D415's 424×240 mode (its 1280×720 sensor scaled by 1/3,
+#: ~69° × 43° field of view), ~100k points per frame. Its pixels are 2 mm at 0.6 m, finer than
+#: the planner's 5 mm voxels, and a third of the 640×480 points keeps trials fast.
+SIM_STREAM: dict[str, float] = dict(width=424, height=240, fx=306.0, fy=306.0, cx=212.0, cy=120.0)
+
+
 @dataclass
 class DepthCamera:
-    """A pinhole depth camera (RealSense D415-like at 640x480).
+    """A pinhole depth camera (RealSense D415-like at 640x480 by default; the simulator's
+    scenes use ``SIM_STREAM``).
 
     Attributes:
         width, height: image size (px).

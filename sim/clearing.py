@@ -38,7 +38,7 @@ from scipy.spatial.transform import Rotation
 from multigrasp.hands.hand import Hand, get_hand
 from multigrasp.models.features import seed_neighbourhoods
 
-from .camera import DepthCamera
+from .camera import SIM_STREAM, DepthCamera
 from .objects import CATEGORIES, SimObject, load_objects
 from .physics import SimWorld
 from .scenes import REGION, TABLE_SIZE, Scene, _camera_pose, _place, make_scene, make_table
@@ -252,7 +252,7 @@ def _scene_of(seed: int, n: int, pool: Sequence[SimObject]) -> Scene:
         poses.append(placed[0])
         footprints.append(placed[1])
     camera_pose = _camera_pose(rng, (0.5, 0.7), np.deg2rad(15.0))
-    return Scene(chosen, poses, make_table(), DepthCamera(pose=camera_pose), seed)
+    return Scene(chosen, poses, make_table(), DepthCamera(pose=camera_pose, **SIM_STREAM), seed)
 
 
 def _live_scene(world: SimWorld, live: np.ndarray) -> Scene:
@@ -402,7 +402,8 @@ def _neighbourhood(points: np.ndarray, g, hand: Hand) -> np.ndarray:
     """(K,3) raw local points of grasp 0's seed in its angle-0 frame (see ``Attempt``), from
     the rendered cloud (camera frame) within reach of the hand around the grasp point."""
     centre = np.asarray(g.translation[0], np.float64)
-    near = points[np.einsum("ij,ij->i", points - centre, points - centre) < _REACH**2]
+    near = points[np.abs(points[:, 0] - centre[0]) < _REACH]  # one cheap pass first
+    near = near[np.einsum("ij,ij->i", near - centre, near - centre) < _REACH**2]
     theta = float(g.angle_index[0]) * np.pi / g.features.shape[1]
     frame0 = (
         np.asarray(g.rotation[0], np.float64) @ Rotation.from_rotvec([-theta, 0, 0]).as_matrix()

@@ -41,7 +41,7 @@ CATEGORIES: tuple[str, ...] = (
 
 #: Overall size range (largest bounding-box extent, m) of procedural objects.
 MIN_SIZE: float = 0.025
-MAX_SIZE: float = 0.20
+MAX_SIZE: float = 0.36
 
 # Effective densities (kg/m^3): packaged goods and plush toys are mostly air, so their solid
 # mesh volume would give absurd masses at the material's true density.
@@ -242,6 +242,22 @@ def _household_box(rng: np.random.Generator) -> Built:
     return _sorted_box(rng, (0.03, 0.08), (0.05, 0.12), (0.08, 0.20))
 
 
+def _rolling_pin(rng: np.random.Generator) -> Built:
+    """Long household cylinders (rolling pin, torch, bottle lying down): 20-36 cm long."""
+    m = _cylinder(rng.uniform(0.015, 0.035), rng.uniform(0.20, 0.36))
+    return m, [m]
+
+
+def _long_box(rng: np.random.Generator) -> Built:
+    """Long packaging (spaghetti, foil, cling film): 20-36 cm."""
+    return _sorted_box(rng, (0.03, 0.06), (0.04, 0.09), (0.20, 0.36))
+
+
+def _bar(rng: np.random.Generator) -> Built:
+    """Flat hardware bars (ruler, level, file): 20-36 cm."""
+    return _sorted_box(rng, (0.008, 0.025), (0.02, 0.05), (0.20, 0.36))
+
+
 def _toy_sphere(rng: np.random.Generator) -> Built:
     m = _sphere(rng.uniform(0.0125, 0.04))
     return m, [m]
@@ -329,9 +345,20 @@ def _wedge(rng: np.random.Generator) -> Built:
 
 
 KINDS: dict[str, dict[str, Callable[[np.random.Generator], Built]]] = {
-    "hardware": {"rod": _rod, "l_bracket": _l_bracket, "nut": _nut, "bolt": _bolt},
-    "snack": {"box": _snack_box, "can": _can, "flat_box": _flat_box, "tube": _tube},
-    "household": {"bottle": _bottle, "mug": _mug, "box": _household_box},
+    "hardware": {"rod": _rod, "l_bracket": _l_bracket, "nut": _nut, "bolt": _bolt, "bar": _bar},
+    "snack": {
+        "box": _snack_box,
+        "can": _can,
+        "flat_box": _flat_box,
+        "tube": _tube,
+        "long_box": _long_box,
+    },
+    "household": {
+        "bottle": _bottle,
+        "mug": _mug,
+        "box": _household_box,
+        "rolling_pin": _rolling_pin,
+    },
     "toy": {"sphere": _toy_sphere, "capsule": _capsule, "cube": _cube, "combo": _combo},
     "ragdoll": {"blob": _blob, "plush": _plush},
     "adversarial": {"hull": _adv_hull, "union": _adv_union, "wedge": _wedge},

@@ -13,7 +13,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import ConvexHull
 
-from .camera import DepthCamera, depth_to_cloud, look_at
+from .camera import SIM_STREAM, DepthCamera, depth_to_cloud, look_at
 from .objects import CATEGORIES, SimObject, make_object, stable_poses
 
 __all__ = ["Scene", "SceneCloud", "make_scene", "make_table"]
@@ -103,8 +103,8 @@ class Scene:
             noise: False renders ideal depth (no noise, no dropouts).
 
         Returns:
-            A ``SceneCloud``: every valid pixel becomes a point (~300k at 640x480), labelled
-            with its object index or -1 for the table.
+            A ``SceneCloud``: every valid pixel becomes a point (~100k with ``SIM_STREAM``,
+            ~300k at 640x480), labelled with its object index or -1 for the table.
         """
         if not isinstance(rng, np.random.Generator):
             rng = np.random.default_rng(
@@ -254,5 +254,5 @@ def make_scene(
         objects.append(obj)
         poses.append(placed[0])
         footprints.append(placed[1])
-    camera = DepthCamera(pose=_camera_pose(rng, camera_height, max_tilt))
+    camera = DepthCamera(pose=_camera_pose(rng, camera_height, max_tilt), **SIM_STREAM)
     return Scene(objects=objects, poses=poses, table=make_table(), camera=camera, seed=seed)

@@ -194,7 +194,8 @@ def test_objects_rest_on_table_without_interpenetration(scenes, seed):
 def test_render_points_lie_on_their_surfaces(scenes, clouds, seed):
     scene, cloud = scenes[seed], clouds[seed]
     assert cloud.points.dtype == np.float32 and cloud.labels.dtype == np.int32
-    assert 270_000 < len(cloud.points) <= 640 * 480  # full resolution minus dropouts
+    pixels = scene.camera.width * scene.camera.height
+    assert 0.85 * pixels < len(cloud.points) <= pixels  # full resolution minus dropouts
     assert np.all(cloud.points[:, 2] > 0)
     assert set(np.unique(cloud.labels)) <= {-1, *range(len(scene.objects))}
     meshes = scene.meshes_camera()
