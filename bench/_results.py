@@ -52,3 +52,13 @@ def write_section(name: str, body: str) -> None:
     new = pattern.sub(lambda _: text, old) if pattern.search(old) else old.rstrip() + "\n\n" + text
     RESULTS.write_text(new.rstrip() + "\n")
     print(text)
+
+
+def full_resolution(scene):
+    """The scene seen by a 640×480 D415 (~300k points, what the service gets from a camera)
+    instead of the simulator's fast 424×240 stream."""
+    from dataclasses import replace
+
+    from multigrasp.sim.camera import DepthCamera
+
+    return replace(scene, camera=DepthCamera(pose=scene.camera.pose))

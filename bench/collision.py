@@ -19,7 +19,7 @@ import open3d as o3d
 import trimesh
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import table, write_section  # noqa: E402
+from _results import full_resolution, table, write_section  # noqa: E402
 
 from multigrasp.service import collision  # noqa: E402
 from multigrasp.service.planner import Planner  # noqa: E402
@@ -68,7 +68,8 @@ def main() -> None:
     planner = Planner()
     rows = []
     for s in range(args.scenes):
-        cloud = make_scene(seed=200 + s, num_objects=5).render(np.random.default_rng(s))
+        scene = full_resolution(make_scene(seed=200 + s, num_objects=5))
+        cloud = scene.render(np.random.default_rng(s))
         res = planner.plan(
             cloud.points,
             max_candidates=args.candidates,

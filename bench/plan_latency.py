@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import peak_rss_mb, table, write_section  # noqa: E402
+from _results import full_resolution, peak_rss_mb, table, write_section  # noqa: E402
 
 from multigrasp.service.planner import Planner  # noqa: E402
 from multigrasp.sim.scenes import make_scene  # noqa: E402
@@ -30,7 +30,7 @@ def main() -> None:
     args = ap.parse_args()
     clouds = []
     for s in range(args.scenes):
-        scene = make_scene(seed=100 + s, num_objects=5)
+        scene = full_resolution(make_scene(seed=100 + s, num_objects=5))
         clouds.append(scene.render(np.random.default_rng(s)))
     planner = Planner()
     planner.plan(clouds[0].points, seed=0)  # warm-up: imports, thread pools, caches

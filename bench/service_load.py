@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import table, write_section  # noqa: E402
+from _results import full_resolution, table, write_section  # noqa: E402
 
 from multigrasp.client import ApiError, GraspClient, MultigraspClientError, RetryPolicy  # noqa: E402
 from multigrasp.sim.scenes import make_scene  # noqa: E402
@@ -137,7 +137,8 @@ def main() -> None:
     ap.add_argument("--queue", type=int, default=None, help="default: the service's (= pool)")
     ap.add_argument("--trials", type=int, default=400)
     args = ap.parse_args()
-    points = make_scene(seed=100, num_objects=5).render(np.random.default_rng(0)).points
+    points = full_resolution(make_scene(seed=100, num_objects=5))
+    points = points.render(np.random.default_rng(0)).points
     data_dir = tempfile.mkdtemp(prefix="multigrasp-bench-")
     port = _free_port()
     url = f"http://127.0.0.1:{port}"

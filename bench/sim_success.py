@@ -1,14 +1,14 @@
 """Closed-loop grasp success in simulation: explore vs. decision models vs. the two-finger
 baseline, and the representation ablation (issues 4 and 5).
 
-Trains, into a temporary folder and on the same held-out split as the shipped model, the
-decision model on 500 trials and the ablation's point-feature model on all training trials of
-``--trials``; then runs ``multigrasp sim bench`` on the same plates (seed ``--seed``; the
-training set came from other seeds, so every object is unseen) for
+Trains, into a temporary folder and with the shipped model's recipe and held-out split, the
+decision model on the representation (500 trials and all training trials) and on raw points
+(the ablation, all training trials); then runs ``multigrasp sim bench`` on the same plates
+(seed ``--seed``; the training set came from other seeds, so every object is unseen) for
 
 * explore (the data-collection policy), two-finger (parallel jaw, best antipodal grasp);
-* model-500 and the shipped model (its card says how many trials), representation input;
-* points: the same decision model fed raw neighbourhoods (the paper's ablation);
+* repr-500 and repr-4500: the angle-shared decision model on the representation;
+* points-4500: the same decision model fed raw neighbourhoods (the paper's ablation);
 
 on the mixed builtin set and on the adversarial category alone, and writes the
 ``sim_success`` section of bench/RESULTS.md.
@@ -65,28 +65,24 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
     shipped = json.loads((SHIPPED / "inspire" / "model_card.json").read_text())
-    n_shipped = shipped["training_data"]["size"]
+    t = shipped["training"]
+    recipe = ["--hidden", str(t["hidden"]), "--seed", str(t["seed"])]
+    variants = {  # label -> train options; each trained on the same split as the shipped model
+        "repr-500": ["--angle-shared", "--limit", "500"],
+        "repr-4500": ["--angle-shared"],
+        "points-4500": ["--input", "points"],
+    }
     with tempfile.TemporaryDirectory() as tmp:
-        small, points = Path(tmp) / "m500", Path(tmp) / "points"
-        # the shipped model's recipe, on 500 trials / on raw points instead
-        t = shipped["training"]
-        recipe = ["--hidden", str(t["hidden"]), "--seed", str(t["seed"])]
-        _train(
-            args.trials,
-            small,
-            *recipe,
-            *(["--angle-shared"] if shipped.get("angle_shared") else []),
-            "--limit",
-            "500",
-        )
-        card_p = _train(args.trials, points, *recipe, "--input", "points")
-        runs = [  # (label, policy, weights)
-            ("explore", "explore", None),
-            ("two-finger", "two-finger", None),
-            ("model-500", "model", small),
-            (f"model-{n_shipped} (shipped)", "model", None),
-            (f"points-{card_p['training_data']['size']} (ablation)", "model", points),
-        ]
+        runs = [("explore", "explore", None), ("two-finger", "two-finger", None)]
+        for label, extra in variants.items():
+            out = Path(tmp) / label
+            card = _train(args.trials, out, *recipe, *extra)
+            same = (card["input"], card["angle_shared"], card["training_data"]["sha256"]) == (
+                shipped["input"],
+                shipped["angle_shared"],
+                shipped["training_data"]["sha256"],
+            )
+            runs.append((label + (" (shipped)" if same else ""), "model", out))
         mixed = [(lab, _bench(pol, args, w, None)) for lab, pol, w in runs]
         adv = [(lab, _bench(pol, args, w, ["adversarial"])) for lab, pol, w in runs]
 
@@ -126,14 +122,16 @@ def main() -> None:
             table(head, rows(adv)),
             "Every policy sees the same plates, cleared until empty or 3 failures in a row. The "
             "decision models were trained on trials collected on other seeds' plates (procedural "
-            "objects: every object here is unseen). model-500: the decision model trained on a "
-            "seeded 500-trial subset; points: the same decision model behind a PointNet over "
-            f"the seed's {card_p['training_data']['size']}-trial raw neighbourhoods (the "
-            "paper's ablation), same split. Success = executed trials that lift the object "
-            "0.2 m and keep it through a 1 s shaken hold. Picks/h count simulated trial time "
-            "plus 2.24 s per attempt of unsimulated arm motion (the paper's grasp-and-place); "
-            f"planning is not added. Trials/s per worker is wall clock over {args.workers} "
-            "worker processes, including rendering, planning, physics and settling. Outcomes "
+            "objects: every object here is unseen). repr-N: the angle-shared decision model on "
+            "the representation, trained on N trials (500: a seeded subset); points-4500: the "
+            "same decision model behind a PointNet over the seed's raw neighbourhood (the paper's"
+            ' ablation), trained on the same trials; "(shipped)" marks the variant whose card '
+            "matches `models/weights/inspire`. Success = executed trials that lift the object 0.2"
+            " m and keep it through a 1 s shaken hold. Picks/h count simulated trial time plus "
+            "2.24 s per attempt of unsimulated arm motion (the paper's grasp-and-place); planning"
+            " is not added. "
+            f"Trials/s per worker is wall clock over {args.workers} worker processes, including "
+            "rendering, planning, physics and settling. Outcomes "
             f"(mixed) — {outcomes}.",
         ]
     )

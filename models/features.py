@@ -1,4 +1,4 @@
-"""Raw-point features for the representation ablation (the paper's "Point-features" baseline).
+"""Raw-point features: the paper's "Point-features" ablation, and the shipped Inspire model.
 
 The ablation feeds the same decision model a learnt embedding of the seed's raw local points
 instead of the structured circular antipodal representation. A tiny PointNet (shared per-point
@@ -12,8 +12,9 @@ the seed's angle-0 grasp frame (x along the approach, y along the closing direct
 so all A angles are read off one cloud), in units of the hand's max width. Data collection
 (``sim collect``) stores it per trial as ``metadata["neighbourhood"]``, a base64 float16 (K,3)
 blob (~1 KB) written by :func:`pack_neighbourhood` and read by :func:`unpack_neighbourhood`;
-the planner computes the same for every seed when the shipped model's card says
-``"input": "points"``.
+the planner computes the same for every seed when a model's card says ``"input": "points"``
+(the shipped Inspire model does: in closed-loop clutter it picked better grasps than the
+representation-fed model, bench/RESULTS.md).
 """
 
 from __future__ import annotations

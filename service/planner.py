@@ -443,6 +443,8 @@ def _cell_scores(
     valid = (rep.scores > 0)[..., None] & allowed[None, None, None, :]
     valid &= seed_ok[:, None, None, None]
     valid &= table.feasible(rep.widths, depth)
+    if M == 0:
+        return np.zeros((0, A, D, C), np.float32)
     if mode == "explore":
         # The paper's data-collection policy: a random allowed type per seed, its best cell by
         # antipodal score. Scores saturate at 1 on many cells of a seed, so ties are broken at

@@ -192,8 +192,9 @@ def test_no_objects_and_no_return_points(planner: Planner):
     # A bare table: no seeds, no grasps, no crash.
     u, v = np.meshgrid(np.linspace(-0.3, 0.3, 200), np.linspace(-0.3, 0.3, 200))
     table = np.stack([u.ravel(), v.ravel(), np.full(u.size, 0.6)], 1).astype(np.float32)
-    res = planner.plan(table, seed=0)
-    assert len(res.grasps) == 0
+    for mode in ("exploit", "explore"):
+        res = planner.plan(table, seed=0, mode=mode)
+        assert len(res.grasps) == 0
     # Depth cameras emit (0,0,0) for no-return pixels: dropped, same answer as without them.
     _, cloud = _scene(10, 3)
     with_zeros = np.concatenate([np.zeros((5000, 3), np.float32), cloud.points])
