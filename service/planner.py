@@ -464,7 +464,11 @@ def _cell_scores(
         return out
     if decision is not None:
         needed = valid.any(axis=(2, 3))  # (M,A): rows of cells the ranking can use
-        score = decision.predict(_decision_input(decision, rep, hand, raw_points), needed=needed)
+        rows = np.flatnonzero(needed.any(axis=1))  # seeds worth a forward pass
+        score = np.zeros((M, A, D, C), np.float32)
+        if len(rows):
+            inputs = _decision_input(decision, rep, hand, raw_points, rows)
+            score[rows] = decision.predict(inputs, needed=needed[rows])
     else:
         d_idx = np.broadcast_to(np.arange(D)[None, None, :], (M, A, D))
         score = rep.scores[..., None] * type_prior(hand, rep.widths, d_idx, D)
@@ -473,13 +477,16 @@ def _cell_scores(
     return np.where(valid, score, 0.0).astype(np.float32)
 
 
-def _decision_input(decision, rep: Representation, hand: Hand, raw_points: np.ndarray):
-    """What the decision model reads: the representation features (M,A,D,2), or for a
-    ``"points"`` model the seeds' raw neighbourhoods (M,K,3) in their angle-0 grasp frames."""
+def _decision_input(
+    decision, rep: Representation, hand: Hand, raw_points: np.ndarray, rows: np.ndarray
+):
+    """What the decision model reads for the seeds ``rows`` (R,): their representation
+    features (R,A,D,2), or for a ``"points"`` model their raw neighbourhoods (R,K,3) in their
+    angle-0 grasp frames."""
     if decision.input != "points":
-        return rep.features()
-    frames = grasp_rotation(rep.views, np.zeros(len(rep.views), np.float32))
-    return seed_neighbourhoods(raw_points, rep.points, frames, hand.max_width)
+        return rep.features()[rows]
+    frames = grasp_rotation(rep.views[rows], np.zeros(len(rows), np.float32))
+    return seed_neighbourhoods(raw_points, rep.points[rows], frames, hand.max_width)
 
 
 def _top_cells(scores: np.ndarray, k: int, part_index: int, per_seed: int) -> np.ndarray:
