@@ -436,7 +436,7 @@ def _cell_scores(
     """(M,A,D,C) ranking score per cell; 0 where the parallel grasp is infeasible, the hand
     cannot pre-shape that type at that width and depth, or the seed's approach is outside the
     cone (seed_ok (M,) False). raw_points (R,3): the observed cloud, for a decision model that
-    reads raw neighbourhoods (the ablation's) instead of the representation."""
+    reads raw neighbourhoods (the shipped Inspire model) instead of the representation."""
     M, A, D = rep.scores.shape
     C = len(hand.grasp_types)
     depth = np.broadcast_to(rep.depths[None, None, :], rep.widths.shape)
