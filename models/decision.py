@@ -155,7 +155,7 @@ def save_checkpoint(model: nn.Module, directory: str | Path, card: dict) -> Path
         num_types=model.num_types,
         hidden=model.hidden,
         input=model.input,
-        angle_shared=bool(getattr(model, "angle_shared", False)),
+        angle_shared=model.angle_shared,
     )
     full.setdefault("created", datetime.now(timezone.utc).isoformat(timespec="seconds"))
     tensors = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
@@ -211,9 +211,11 @@ def load_checkpoint(
     shared = card.get("angle_shared", False)
     if not isinstance(shared, bool):
         raise CheckpointError(f"model card in {root} has an invalid 'angle_shared': {shared!r}")
-    model = _architecture(card.get("input", DecisionModel.input), root)(
-        num_angles, num_depths, num_types, hidden, angle_shared=shared
-    )
+    try:
+        cls = model_class(card.get("input", DecisionModel.input))
+    except ValueError as exc:
+        raise CheckpointError(f"model card in {root}: {exc}") from None
+    model = cls(num_angles, num_depths, num_types, hidden, angle_shared=shared)
     expected = model.state_dict()
     if set(state) != set(expected) or any(state[k].shape != expected[k].shape for k in expected):
         raise CheckpointError(f"weights {weights_path} do not match the card's architecture")
@@ -224,16 +226,20 @@ def load_checkpoint(
     return model, card
 
 
-def _architecture(kind: object, root: Path) -> type[nn.Module]:
-    """The model class of a card's ``input``: the representation (the paper's model) or raw
-    points (the ablation's PointNet in front of it)."""
+def model_class(kind: object) -> type[nn.Module]:
+    """The model class of an ``input`` kind (a card's, or ``train --input``): the
+    representation (the paper's model) or raw points (the PointNet in front of it).
+
+    Raises:
+        ValueError: any other kind.
+    """
     if kind == DecisionModel.input:
         return DecisionModel
     if kind == "points":
         from multigrasp.models.features import PointDecisionModel  # it builds on this module
 
         return PointDecisionModel
-    raise CheckpointError(f"model card in {root} has an unknown input {kind!r}")
+    raise ValueError(f"unknown input {kind!r}: 'representation' or 'points'")
 
 
 class DecisionPolicy:
@@ -291,19 +297,19 @@ class DecisionPolicy:
             raise ValueError(
                 f"features must be (M,{m.num_angles},{m.num_depths},2), got {feats.shape}"
             )
+        if needed is not None and m.angle_shared:
+            return self._predict_rows(feats, np.asarray(needed, bool), batch_size)
         out = np.empty((feats.shape[0], m.num_angles, m.num_depths, m.num_types), np.float32)
-        if needed is not None and getattr(m, "angle_shared", False):
-            return self._predict_rows(feats, np.asarray(needed, bool), batch_size, out)
         with torch.inference_mode():
             for lo in range(0, feats.shape[0], batch_size):
                 chunk = torch.from_numpy(np.ascontiguousarray(feats[lo : lo + batch_size]))
                 out[lo : lo + batch_size] = torch.sigmoid(m(chunk)).numpy()
         return out
 
-    def _predict_rows(self, feats, needed, batch_size: int, out: np.ndarray) -> np.ndarray:
+    def _predict_rows(self, feats, needed, batch_size: int) -> np.ndarray:
         """The angle-shared model on the needed (seed, angle) rows only."""
         m = self.model
-        out[:] = 0.0
+        out = np.zeros((feats.shape[0], m.num_angles, m.num_depths, m.num_types), np.float32)
         seed, ang = np.nonzero(needed)
         roll = m._roll.numpy()
         step = batch_size * m.num_angles

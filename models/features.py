@@ -117,7 +117,9 @@ class PointDecisionModel(nn.Module):
         super().__init__()
         self.num_angles, self.num_depths, self.num_types = num_angles, num_depths, num_types
         self.hidden = hidden
-        # The encoder's A×D×2 output has no circular meaning, so nothing is shared across it.
+        # The encoder's A×D×2 output has no circular meaning: nothing to share across it.
+        if angle_shared:
+            raise ValueError("angle sharing needs the representation as input, not points")
         self.angle_shared = False
         self.encoder = PointFeatureEncoder(num_angles, num_depths)
         self.decision = DecisionModel(num_angles, num_depths, num_types, hidden)

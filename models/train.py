@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from multigrasp.errors import MultigraspError
-from multigrasp.models.decision import DecisionModel, masked_bce, save_checkpoint
+from multigrasp.models.decision import masked_bce, model_class, save_checkpoint
 
 #: Held-out trials when the store is large enough (the paper: 500 of 5000).
 DEFAULT_HOLDOUT = 500
@@ -285,7 +285,7 @@ def fit(data: TrialSet, dims: Dims, cfg: TrainConfig) -> FitResult:
     steps = -(-n // cfg.batch_size)
     history: list[float] = []
     with _deterministic(cfg.seed) as gen:
-        model = _model_class(cfg.input)(
+        model = model_class(cfg.input)(
             dims.num_angles, dims.num_depths, dims.num_types, cfg.hidden, cfg.angle_shared
         )
         opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
@@ -310,16 +310,6 @@ def fit(data: TrialSet, dims: Dims, cfg: TrainConfig) -> FitResult:
                 sched.step()
     model.eval()
     return FitResult(model, history, time.perf_counter() - start)
-
-
-def _model_class(kind: str) -> type[torch.nn.Module]:
-    if kind == "representation":
-        return DecisionModel
-    if kind == "points":
-        from multigrasp.models.features import PointDecisionModel
-
-        return PointDecisionModel
-    raise ValueError(f"input must be 'representation' or 'points', not {kind!r}")
 
 
 @contextmanager

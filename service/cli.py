@@ -314,6 +314,9 @@ def _cmd_train(args) -> int:
     if cfg.weight_decay < 0:
         print("multigrasp: error: --weight-decay must be >= 0", file=sys.stderr)
         return 2
+    if cfg.angle_shared and cfg.input == "points":
+        print("multigrasp: error: --angle-shared needs --input representation", file=sys.stderr)
+        return 2
     report = train(args.trials, args.hand, cfg, args.out, holdout=args.holdout, limit=args.limit)
     card = report.card
     print(

@@ -434,7 +434,7 @@ def _init_worker(policy: Policy, objects: ObjectSource) -> None:
 
     weights = policy.weights or WEIGHTS_DIR
     planner = _WORKER.get("planner")
-    if planner is None or _WORKER.get("weights") != weights:  # else reuse: it loads in seconds
+    if planner is None or _WORKER.get("weights") != weights:  # a new one takes seconds
         planner = Planner(weights_dir=weights)
     _WORKER.update(
         weights=weights,

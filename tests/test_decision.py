@@ -65,6 +65,11 @@ def test_angle_shared_checkpoint_round_trip(tmp_path):
     loaded, _ = load_checkpoint(tmp_path, "inspire", A, D, C)
     x = torch.rand(2, A, D, 2)
     assert loaded.angle_shared and torch.equal(loaded(x), model(x))
+    card["input"] = "voxels"
+    (tmp_path / CARD_FILE).write_text(json.dumps(card))
+    with pytest.raises(CheckpointError, match="unknown input"):
+        load_checkpoint(tmp_path, "inspire", A, D, C)
+    card["input"] = "representation"
     card["angle_shared"] = "yes"
     (tmp_path / CARD_FILE).write_text(json.dumps(card))
     with pytest.raises(CheckpointError, match="angle_shared"):

@@ -220,6 +220,12 @@ def test_points_ablation_trains_and_plans(tmp_path):
     assert result.models["ranking"] == "decision-model" and len(result.grasps) > 0
 
 
+def test_angle_sharing_is_refused_for_points(store, capsys):
+    args = ["train", "--trials", str(store), "--hand", HAND, "--out", "/tmp/unused"]
+    assert cli_main([*args, "--input", "points", "--angle-shared"]) == 2
+    assert "--angle-shared needs --input representation" in capsys.readouterr().err
+
+
 def test_points_ablation_needs_stored_neighbourhoods(store):
     with pytest.raises(TrainingDataError, match="neighbourhood"):
         train(store, HAND, TrainConfig(input="points", **FAST), None)
