@@ -1,20 +1,24 @@
 """Closed-loop grasp success in simulation: explore vs. decision models vs. the two-finger
 baseline, and the representation ablation (issues 4 and 5).
 
-Trains, into a temporary folder and with the shipped model's recipe and held-out split, the
-decision model on the representation (500 trials and all training trials) and on raw points
-(the ablation, all training trials); then runs ``multigrasp sim bench`` on the same plates
-(seed ``--seed``; the training set came from other seeds, so every object is unseen) for
+Trains, into a temporary folder and with the shipped model's recipe (hidden width, seed), the
+decision model on the representation (500 trials and all training trials), on raw points (the
+ablation) and on both side by side; then runs ``multigrasp sim bench`` on the same plates
+(seed ``--seed``; the training sets came from other seeds, so every object is unseen) for
 
 * explore (the data-collection policy), two-finger (parallel jaw, best antipodal grasp);
 * repr-500 and repr-4500: the angle-shared decision model on the representation;
 * points-4500: the same decision model fed raw neighbourhoods (the paper's ablation);
+* both-4500: the representation and the point embedding side by side (the shipped recipe);
+* both-pooled: the same on the exploration trials plus the on-policy ones
+  (``sim collect --policy model``; one round of DAgger);
 
 on the mixed builtin set and on the adversarial category alone, and writes the
 ``sim_success`` section of bench/RESULTS.md.
 
-Usage: python bench/sim_success.py [--trials models/data/inspire-explore.db] [--scenes 30]
-       [--adversarial-scenes 15] [--seed 0] [--workers 2]
+Usage: python bench/sim_success.py [--trials models/data/inspire-explore.db]
+       [--on-policy models/data/inspire-onpolicy.db] [--scenes 30] [--adversarial-scenes 15]
+       [--seed 0] [--workers 2]
 """
 
 from __future__ import annotations
@@ -34,8 +38,8 @@ SHIPPED = ROOT / "models" / "weights"
 CLI = [sys.executable, "-m", "multigrasp.service.cli"]
 
 
-def _train(trials: str, out: Path, *extra: str) -> dict:
-    cmd = [*CLI, "train", "--trials", trials, "--hand", "inspire", "--no-progress",
+def _train(trials: list[str], out: Path, *extra: str) -> dict:
+    cmd = [*CLI, "train", "--trials", *trials, "--hand", "inspire", "--no-progress",
            "--out", str(out / "inspire"), *extra]  # fmt: skip
     subprocess.run(cmd, check=True)
     return json.loads((out / "inspire" / "model_card.json").read_text())
@@ -59,6 +63,11 @@ def _bench(policy: str, args, weights: Path | None, categories: list[str] | None
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--trials", default=str(ROOT / "models" / "data" / "inspire-explore.db"))
+    ap.add_argument(
+        "--on-policy",
+        default=str(ROOT / "models" / "data" / "inspire-onpolicy.db"),
+        help="on-policy trials (sim collect --policy model) for the pooled variant",
+    )
     ap.add_argument("--scenes", type=int, default=30)
     ap.add_argument("--adversarial-scenes", type=int, default=15)
     ap.add_argument("--seed", type=int, default=0)
@@ -67,16 +76,19 @@ def main() -> None:
     shipped = json.loads((SHIPPED / "inspire" / "model_card.json").read_text())
     t = shipped["training"]
     recipe = ["--hidden", str(t["hidden"]), "--seed", str(t["seed"])]
-    variants = {  # label -> train options; each trained on the same split as the shipped model
-        "repr-500": ["--angle-shared", "--limit", "500"],
-        "repr-4500": ["--angle-shared"],
-        "points-4500": ["--input", "points"],
+    explore, pooled = [args.trials], [args.trials, args.on_policy]
+    variants = {  # label -> (stores, train options), each with the shipped model's recipe
+        "repr-500": (explore, ["--angle-shared", "--limit", "500"]),
+        "repr-4500": (explore, ["--angle-shared"]),
+        "points-4500": (explore, ["--input", "points"]),
+        "both-4500": (explore, ["--input", "both"]),
+        "both-pooled": (pooled, ["--input", "both"]),
     }
     with tempfile.TemporaryDirectory() as tmp:
         runs = [("explore", "explore", None), ("two-finger", "two-finger", None)]
-        for label, extra in variants.items():
+        for label, (stores, extra) in variants.items():
             out = Path(tmp) / label
-            card = _train(args.trials, out, *recipe, *extra)
+            card = _train(stores, out, *recipe, *extra)
             same = (card["input"], card["angle_shared"], card["training_data"]["sha256"]) == (
                 shipped["input"],
                 shipped["angle_shared"],
@@ -125,7 +137,10 @@ def main() -> None:
             "objects: every object here is unseen). repr-N: the angle-shared decision model on "
             "the representation, trained on N trials (500: a seeded subset); points-4500: the "
             "same decision model behind a PointNet over the seed's raw neighbourhood (the paper's"
-            ' ablation), trained on the same trials; "(shipped)" marks the variant whose card '
+            " ablation), trained on the same trials; both-4500: the representation and that "
+            "point embedding side by side; both-pooled: the same on the 4500 plus the on-policy "
+            "trials (`sim collect --policy model`, collected with the previous points model); "
+            '"(shipped)" marks the variant whose card '
             "matches `models/weights/inspire`. Success = executed trials that lift the object 0.2"
             " m and keep it through a 1 s shaken hold. Picks/h count simulated trial time plus "
             "2.24 s per attempt of unsimulated arm motion (the paper's grasp-and-place); planning"

@@ -47,6 +47,8 @@ class DecisionModel(nn.Module):
         num_types: C grasp types of the hand.
         hidden: width of the hidden layers.
         angle_shared: one set of weights for every angle (see the module docstring).
+        in_channels: values per (angle, depth) cell of the input: 2 (score, width) for the
+            representation; 4 when a learnt point embedding rides along (``input="both"``).
     """
 
     num_layers = 7
@@ -59,12 +61,13 @@ class DecisionModel(nn.Module):
         num_types: int,
         hidden: int = 256,
         angle_shared: bool = False,
+        in_channels: int = 2,
     ):
         super().__init__()
         self.num_angles, self.num_depths, self.num_types = num_angles, num_depths, num_types
         self.hidden = hidden
         self.angle_shared = bool(angle_shared)
-        dims = [num_angles * num_depths * 2] + [hidden] * 6
+        dims = [num_angles * num_depths * in_channels] + [hidden] * 6
         pairs = zip(dims[:-1], dims[1:], strict=True)
         self.hidden_layers = nn.ModuleList(nn.Linear(i, o) for i, o in pairs)
         out_angles = 1 if self.angle_shared else num_angles
@@ -77,7 +80,8 @@ class DecisionModel(nn.Module):
         """Logits for every cell.
 
         Args:
-            features: (B,A,D,2) float32: scores in [0,1], widths / max_width.
+            features: (B,A,D,in_channels) float32: scores in [0,1], widths / max_width
+                (and, with 4 channels, the point embedding).
 
         Returns:
             (B,A,D,C) float32 logits.
@@ -235,11 +239,12 @@ def model_class(kind: object) -> type[nn.Module]:
     """
     if kind == DecisionModel.input:
         return DecisionModel
-    if kind == "points":
-        from multigrasp.models.features import PointDecisionModel  # it builds on this module
+    from multigrasp.models.features import HybridDecisionModel, PointDecisionModel  # build on it
 
-        return PointDecisionModel
-    raise ValueError(f"unknown input {kind!r}: 'representation' or 'points'")
+    for cls in (PointDecisionModel, HybridDecisionModel):
+        if kind == cls.input:
+            return cls
+    raise ValueError(f"unknown input {kind!r}: 'representation', 'points' or 'both'")
 
 
 class DecisionPolicy:
@@ -270,7 +275,8 @@ class DecisionPolicy:
 
     @property
     def input(self) -> str:
-        """``"representation"`` (features (M,A,D,2)) or ``"points"`` (neighbourhoods (M,K,3))."""
+        """``"representation"`` (features (M,A,D,2)), ``"points"`` (neighbourhoods (M,K,3)) or
+        ``"both"`` (``models.features.joint_inputs``, (M,K·3+A·D·2))."""
         return self.model.input
 
     def predict(
@@ -279,8 +285,9 @@ class DecisionPolicy:
         """Success probabilities for every cell.
 
         Args:
-            features: (M,A,D,2) float32 representation features, or for a ``"points"`` model
-                (M,K,3) seed neighbourhoods (``models.features.seed_neighbourhoods``).
+            features: (M,A,D,2) float32 representation features, for a ``"points"`` model
+                (M,K,3) seed neighbourhoods (``models.features.seed_neighbourhoods``), for a
+                ``"both"`` model their ``models.features.joint_inputs``.
             batch_size: seeds per forward pass.
             needed: optional (M,A) bool, the (seed, angle) rows the caller will read; an
                 angle-shared model computes only those (the others come back 0).
@@ -293,6 +300,10 @@ class DecisionPolicy:
         if self.input == "points":
             if feats.ndim != 3 or feats.shape[2] != 3:
                 raise ValueError(f"neighbourhoods must be (M,K,3), got {feats.shape}")
+        elif self.input == "both":
+            rest = feats.shape[1] - m.num_angles * m.num_depths * 2 if feats.ndim == 2 else -1
+            if rest <= 0 or rest % 3:
+                raise ValueError(f"joint inputs must be (M,K·3+A·D·2), got {feats.shape}")
         elif feats.ndim != 4 or feats.shape[1:] != (m.num_angles, m.num_depths, 2):
             raise ValueError(
                 f"features must be (M,{m.num_angles},{m.num_depths},2), got {feats.shape}"

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from multigrasp.models.decision import CARD_FILE, DecisionModel, load_checkpoint
-from multigrasp.models.features import PointDecisionModel
+from multigrasp.models.features import PointDecisionModel, model_inputs, needs_points
 from multigrasp.models.train import (
     Dims,
     TrainConfig,
@@ -55,7 +55,7 @@ def predict_tried(
         (N,C) float64 probabilities; column ``data.c[i]`` of row i is the tried cell.
     """
     out = np.empty((len(data), model.num_types), np.float64)
-    inputs = data.points if model.input == "points" else data.features
+    inputs = model_inputs(model.input, data.features, data.points)
     model.eval()
     with torch.inference_mode():
         for lo in range(0, len(data), batch):
@@ -147,7 +147,7 @@ def evaluate_checkpoint(
     model, card = load_checkpoint(
         checkpoint, hand, dims.num_angles, dims.num_depths, dims.num_types
     )
-    data = load_trials(trials, hand, dims, points=model.input == "points")
+    data = load_trials(trials, hand, dims, points=needs_points(model.input))
     if all_trials:
         return {**evaluate_model(model, data), "split": "all"}
     hold = card.get("holdout") or {}
@@ -210,7 +210,7 @@ def learning_curve(
     """
     cfg = cfg or TrainConfig(progress=False)
     dims: Dims = hand_dims(hand)
-    data = load_trials(trials, hand, dims, points=cfg.input == "points")
+    data = load_trials(trials, hand, dims, points=needs_points(cfg.input))
     n_hold = default_holdout(len(data)) if holdout is None else holdout
     train_idx, hold_idx = split(len(data), n_hold, cfg.seed)
     hold_set = data.take(hold_idx)

@@ -15,6 +15,10 @@ blob (~1 KB) written by :func:`pack_neighbourhood` and read by :func:`unpack_nei
 the planner computes the same for every seed when a model's card says ``"input": "points"``
 (the shipped Inspire model does: in closed-loop clutter it picked better grasps than the
 representation-fed model, bench/RESULTS.md).
+
+``"input": "both"`` (:class:`HybridDecisionModel`) gives the decision model the representation
+*and* the point embedding, side by side per (angle, depth) cell: the friction and width the
+representation computed exactly, plus what the raw points show that it does not model.
 """
 
 from __future__ import annotations
@@ -100,6 +104,30 @@ class PointFeatureEncoder(nn.Module):
         return torch.sigmoid(self.out(pooled)).reshape(-1, self.num_angles, self.num_depths, 2)
 
 
+def model_inputs(kind: str, features: np.ndarray, points: np.ndarray | None) -> np.ndarray:
+    """What a model of input ``kind`` reads, from representation features (N,A,D,2) and
+    neighbourhoods (N,K,3) (None unless the kind needs them): the features, the points, or
+    for ``"both"`` :func:`joint_inputs`."""
+    if kind == "representation":
+        return features
+    if points is None:
+        raise ValueError(f"an input={kind!r} model needs the seeds' neighbourhoods")
+    return points if kind == "points" else joint_inputs(points, features)
+
+
+def joint_inputs(points: np.ndarray, features: np.ndarray) -> np.ndarray:
+    """(N,K·3 + A·D·2) float32: each row a neighbourhood (K,3) then its representation
+    (A,D,2), flattened, so one tensor carries both through batching (``"both"`` models)."""
+    n = len(points)
+    flat = [np.asarray(points, np.float32).reshape(n, -1), np.asarray(features).reshape(n, -1)]
+    return np.concatenate(flat, axis=1).astype(np.float32)
+
+
+def needs_points(kind: str) -> bool:
+    """Whether a model of input ``kind`` reads raw neighbourhoods."""
+    return kind in (PointDecisionModel.input, HybridDecisionModel.input)
+
+
 class PointDecisionModel(nn.Module):
     """The ablation's model: :class:`PointFeatureEncoder` then the unchanged decision model,
     trained end to end with the same masked BCE on the tried cell."""
@@ -127,3 +155,34 @@ class PointDecisionModel(nn.Module):
     def forward(self, points: torch.Tensor) -> torch.Tensor:
         """points: (B,K,3) float32 → (B,A,D,C) logits."""
         return self.decision(self.encoder(points))
+
+
+class HybridDecisionModel(nn.Module):
+    """The representation and :class:`PointFeatureEncoder`'s embedding side by side, (A,D,4)
+    per seed, into the decision model (``input="both"``), trained end to end."""
+
+    input = "both"
+
+    def __init__(
+        self,
+        num_angles: int,
+        num_depths: int,
+        num_types: int,
+        hidden: int = 256,
+        angle_shared: bool = False,
+    ):
+        super().__init__()
+        self.num_angles, self.num_depths, self.num_types = num_angles, num_depths, num_types
+        self.hidden = hidden
+        if angle_shared:  # the embedding half has no circular meaning
+            raise ValueError("angle sharing needs the representation as input, not points")
+        self.angle_shared = False
+        self.encoder = PointFeatureEncoder(num_angles, num_depths)
+        self.decision = DecisionModel(num_angles, num_depths, num_types, hidden, in_channels=4)
+
+    def forward(self, joint: torch.Tensor) -> torch.Tensor:
+        """joint: (B,K·3+A·D·2) float32 (:func:`joint_inputs`) → (B,A,D,C) logits."""
+        b, a, d = joint.shape[0], self.num_angles, self.num_depths
+        rep = joint[:, -a * d * 2 :].reshape(b, a, d, 2)
+        emb = self.encoder(joint[:, : -a * d * 2].reshape(b, -1, 3))
+        return self.decision(torch.cat([rep, emb], dim=-1))

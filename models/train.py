@@ -16,7 +16,7 @@ from __future__ import annotations
 import hashlib
 import shlex
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -26,6 +26,7 @@ import torch
 
 from multigrasp.errors import MultigraspError
 from multigrasp.models.decision import masked_bce, model_class, save_checkpoint
+from multigrasp.models.features import model_inputs, needs_points
 
 #: Held-out trials when the store is large enough (the paper: 500 of 5000).
 DEFAULT_HOLDOUT = 500
@@ -54,8 +55,9 @@ class TrainConfig:
         weight_decay: Adam's L2 penalty (0 in the paper).
         angle_shared: one set of decision-model weights for every angle (the representation
             is circular; see ``models.decision``); representation input only.
-        input: ``"representation"`` (the paper's model) or ``"points"`` (the ablation: a small
-            PointNet over the seed's raw neighbourhood in front of the same decision model).
+        input: ``"representation"`` (the paper's model), ``"points"`` (the ablation: a small
+            PointNet over the seed's raw neighbourhood in front of the same decision model) or
+            ``"both"`` (the representation and that embedding side by side).
         seed: seeds init, split, subset and shuffles.
         progress: show a tqdm bar with the running loss.
     """
@@ -147,17 +149,38 @@ def hand_dims(hand: str) -> Dims:
     return Dims(rep.num_angles, len(rep.depths), len(get_hand(hand).grasp_types))
 
 
-def load_trials(path: str | Path, hand: str, dims: Dims, points: bool = False) -> TrialSet:
-    """Every trial of ``hand`` in the store at ``path``, sorted by trial id, validated;
-    with ``points`` also each trial's stored raw neighbourhood (the ablation's input).
+def load_trials(
+    path: str | Path | Sequence[str | Path], hand: str, dims: Dims, points: bool = False
+) -> TrialSet:
+    """Every trial of ``hand`` in the store at ``path`` (or in several stores, e.g. the
+    exploration set and an on-policy set), sorted by trial id, validated; with ``points`` also
+    each trial's stored raw neighbourhood (the ablation's input).
 
     Raises:
-        TrainingDataError: no store file, no trials for the hand, or features / indices that
-            do not fit ``dims``.
+        TrainingDataError: no store file, no trials for the hand, features / indices that
+            do not fit ``dims``, or one trial id in two stores.
     """
+    if not isinstance(path, (str, Path)):
+        parts = [load_trials(p, hand, dims, points) for p in path]
+        if not parts:
+            raise TrainingDataError("no trial store given")
+        cat = TrialSet(
+            *(
+                None
+                if getattr(parts[0], k) is None
+                else np.concatenate([getattr(t, k) for t in parts])
+                for k in TrialSet.__dataclass_fields__
+            )
+        )
+        if len(np.unique(cat.trial_id)) != len(cat):
+            raise TrainingDataError("the trial stores share trial ids (the same run twice?)")
+        return cat.take(np.argsort(cat.trial_id, kind="stable"))
+    return _load_store(Path(path), hand, dims, points)
+
+
+def _load_store(path: Path, hand: str, dims: Dims, points: bool) -> TrialSet:
     from multigrasp.trials import TrialStore
 
-    path = Path(path)
     if not path.is_file():
         raise TrainingDataError(f"no trial store at {path}")
     with TrialStore(path) as store:
@@ -275,9 +298,10 @@ def fit(data: TrialSet, dims: Dims, cfg: TrainConfig) -> FitResult:
         The fitted model in eval mode with its loss history and wall time (s).
     """
     start = time.perf_counter()
-    inputs = data.points if cfg.input == "points" else data.features
-    if inputs is None:
-        raise TrainingDataError("the points ablation needs trials loaded with points=True")
+    try:
+        inputs = model_inputs(cfg.input, data.features, data.points)
+    except ValueError as exc:
+        raise TrainingDataError(f"{exc}: load the trials with points=True") from None
     feats = torch.from_numpy(np.ascontiguousarray(inputs, np.float32))
     a, d, c = (torch.from_numpy(x.astype(np.int64)) for x in (data.a, data.d, data.c))
     y = torch.from_numpy(data.success.astype(np.float32))
@@ -333,7 +357,7 @@ class TrainReport:
 
 
 def train(
-    trials: str | Path,
+    trials: str | Path | Sequence[str | Path],
     hand: str,
     cfg: TrainConfig,
     out: str | Path | None,
@@ -344,7 +368,7 @@ def train(
     """Read, split, fit, evaluate on the held-out trials, and write the checkpoint.
 
     Args:
-        trials: SQLite trial store path.
+        trials: SQLite trial store path, or several (their trials pooled, then split).
         hand: shipped hand profile name.
         cfg: hyper-parameters (``cfg.seed`` also fixes the split and the ``limit`` subset).
         out: checkpoint directory (``model.safetensors`` + ``model_card.json``); None: no write.
@@ -358,7 +382,7 @@ def train(
     from multigrasp.models.evaluate import evaluate_model
 
     dims = hand_dims(hand)
-    data = load_trials(trials, hand, dims, points=cfg.input == "points")
+    data = load_trials(trials, hand, dims, points=needs_points(cfg.input))
     n_hold = default_holdout(len(data)) if holdout is None else holdout
     train_idx, hold_idx = split(len(data), n_hold, cfg.seed)
     train_idx = subset(train_idx, limit, cfg.seed)
@@ -369,7 +393,7 @@ def train(
         "hand": hand,
         "representation": "analytic-v1",
         "training_data": {
-            "store": Path(trials).as_posix(),
+            "store": _stores(trials),
             "size": len(train_set),
             "sha256": train_set.sha256(),
             "trial_ids_sha256": train_set.ids_sha256(),
@@ -402,9 +426,18 @@ def train(
     return TrainReport(card, result, written)
 
 
+def _stores(trials) -> str | list[str]:
+    """The card's ``store``: one path, or the list of pooled stores."""
+    if isinstance(trials, (str, Path)):
+        return Path(trials).as_posix()
+    return [Path(t).as_posix() for t in trials]
+
+
 def _command(trials, hand, cfg: TrainConfig, out, holdout, limit) -> str:
     """The equivalent ``multigrasp train`` command line (every option explicit)."""
-    argv = ["multigrasp", "train", "--trials", str(trials), "--hand", hand]
+    stores = _stores(trials)
+    stores = [stores] if isinstance(stores, str) else stores
+    argv = ["multigrasp", "train", "--trials", *stores, "--hand", hand]
     argv += ["--epochs", str(cfg.epochs), "--batch", str(cfg.batch_size), "--lr", str(cfg.lr)]
     argv += ["--hidden", str(cfg.hidden), "--seed", str(cfg.seed)]
     argv += ["--milestones", *map(str, cfg.milestones)]

@@ -104,6 +104,18 @@ def _add_sim_commands(sub) -> None:
     col.add_argument("--hand", default="inspire", help="shipped hand profile")
     col.add_argument("--objects", default="builtin", help="'builtin' or a folder of OBJ/URDF")
     col.add_argument("--workers", type=int, default=2, help="processes clearing plates")
+    col.add_argument(
+        "--policy",
+        choices=["explore", "model"],
+        default="explore",
+        help="explore: the paper's (random type); model: on-policy, the decision model's top 5",
+    )
+    col.add_argument(
+        "--weights",
+        default=None,
+        metavar="DIR",
+        help="checkpoint root for --policy model (DIR/<hand>/), default the shipped weights",
+    )
     col.add_argument("--no-progress", action="store_true", help="no progress bar")
     col.set_defaults(func=_cmd_sim_collect)
 
@@ -132,6 +144,9 @@ def _cmd_sim_collect(args) -> int:
     if args.trials < 1:
         print("multigrasp: error: --trials must be >= 1", file=sys.stderr)
         return 2
+    if args.weights is not None and (args.policy != "model" or not Path(args.weights).is_dir()):
+        print("multigrasp: error: --weights needs --policy model and a directory", file=sys.stderr)
+        return 2
     st = collect(
         args.out,
         args.trials,
@@ -140,6 +155,8 @@ def _cmd_sim_collect(args) -> int:
         objects=args.objects,
         workers=args.workers,
         progress=not args.no_progress,
+        policy=args.policy,
+        weights=args.weights,
     )
     rate = f"{st.successes / st.seen:.1%}" if st.seen else "n/a"
     print(
@@ -238,7 +255,9 @@ def _cmd_trials_export(args) -> int:
 def _add_training_commands(sub) -> None:
     """`train`, `evaluate` and `learning-curve` (the decision model, DESIGN §7)."""
     train = sub.add_parser("train", help="train a hand's decision model from the trial store")
-    train.add_argument("--trials", required=True, help="the trial store (SQLite)")
+    train.add_argument(
+        "--trials", required=True, nargs="+", help="the trial store(s) (SQLite; several pool)"
+    )
     train.add_argument("--hand", default="inspire", help="shipped hand profile name")
     train.add_argument("--epochs", type=int, default=20)
     train.add_argument("--batch", type=int, default=128, help="trials per step")
@@ -250,9 +269,10 @@ def _add_training_commands(sub) -> None:
     train.add_argument("--weight-decay", type=float, default=0.0, help="Adam L2 penalty")
     train.add_argument(
         "--input",
-        choices=["representation", "points"],
+        choices=["representation", "points", "both"],
         default="representation",
-        help="what the model reads: the representation, or raw neighbourhoods (the ablation)",
+        help="what the model reads: the representation, raw neighbourhoods (the ablation), "
+        "or both side by side",
     )
     train.add_argument(
         "--angle-shared",
@@ -314,10 +334,11 @@ def _cmd_train(args) -> int:
     if cfg.weight_decay < 0:
         print("multigrasp: error: --weight-decay must be >= 0", file=sys.stderr)
         return 2
-    if cfg.angle_shared and cfg.input == "points":
+    if cfg.angle_shared and cfg.input != "representation":
         print("multigrasp: error: --angle-shared needs --input representation", file=sys.stderr)
         return 2
-    report = train(args.trials, args.hand, cfg, args.out, holdout=args.holdout, limit=args.limit)
+    stores = args.trials[0] if len(args.trials) == 1 else args.trials
+    report = train(stores, args.hand, cfg, args.out, holdout=args.holdout, limit=args.limit)
     card = report.card
     print(
         f"trained {args.hand} on {card['training_data']['size']} trials in "

@@ -24,7 +24,7 @@ from multigrasp.errors import InvalidParameterError
 from multigrasp.hands.hand import Hand, get_hand
 from multigrasp.hands.profile import shipped_profiles
 from multigrasp.models.decision import DecisionPolicy, load_checkpoint
-from multigrasp.models.features import seed_neighbourhoods
+from multigrasp.models.features import model_inputs, needs_points, seed_neighbourhoods
 from multigrasp.models.representation.analytic import AnalyticRepresentation
 from multigrasp.models.representation.base import Representation, grasp_rotation
 from multigrasp.service import collision
@@ -161,10 +161,22 @@ class Planner:
             workspace = Workspace.from_bounds(workspace.get("min"), workspace.get("max"))
         scene = preprocess(points, camera_pose=opts.camera_pose, workspace=workspace, rng=rng)
         clock.lap("preprocess")
-        grasps, decision = self._candidates(scene, hand, opts, rng, clock)
+        grasps, decision, parts, cells, scores = self._candidates(scene, hand, opts, rng, clock)
         num_candidates = len(grasps)
         if opts.collision_check and len(grasps):
             grasps = self._collision(scene, hand, grasps, opts, clock)
+            if len(grasps) < opts.top_k and opts.mode == "exploit":
+                # Each seed's best cell collided (a flat object on the table, a crowded corner):
+                # its other angles, depths and types may not. One more pass over those (not in
+                # explore mode: the paper's policy tries one drawn type per seed).
+                more = _candidates(
+                    parts, _next_cells(scores, cells, opts), scores, hand, opts.approach_distance
+                )
+                more = more.take(np.argsort(-more.score, kind="stable")[: opts.max_candidates])
+                num_candidates += len(more)
+                if len(more):
+                    grasps = _merge(grasps, self._collision(scene, hand, more, opts, clock))
+                    grasps = grasps.take(np.arange(min(len(grasps), opts.top_k)))
         else:
             grasps = grasps.sorted().nms()
             grasps = grasps.take(np.arange(min(len(grasps), opts.top_k)))
@@ -185,8 +197,7 @@ class Planner:
         """The top-K candidates of a preprocessed scene before collision (for benchmarks)."""
         opts = PlanOptions(**kwargs)
         opts.validate()
-        grasps, _ = self._candidates(scene, _hand(opts.hand), opts, _rng(opts), None)
-        return grasps
+        return self._candidates(scene, _hand(opts.hand), opts, _rng(opts), None)[0]
 
     def _candidates(self, scene, hand: Hand, opts: PlanOptions, rng, clock):
         allowed = _allowed_types(hand, opts.grasp_types)
@@ -210,7 +221,7 @@ class Planner:
         grasps = _candidates(parts, cells, scores, hand, opts.approach_distance)
         grasps = grasps.take(np.argsort(-grasps.score, kind="stable")[: opts.max_candidates])
         _lap(clock, "candidates")
-        return grasps, decision
+        return grasps, decision, parts, cells, scores
 
     def _represent(self, scene: SceneCloud, seeds, augment: int, rng) -> list[_Part]:
         parts = [
@@ -280,6 +291,33 @@ class Planner:
 
 #: Survivors of the final-pose check whose corridors are checked at once.
 _CHUNK = 32
+
+
+#: Cells per seed the second collision pass may take (the first takes candidates_per_seed).
+SECOND_PASS_PER_SEED = 8
+
+
+def _next_cells(
+    scores: list[np.ndarray], cells: list[np.ndarray], opts: PlanOptions
+) -> list[np.ndarray]:
+    """Per part, the next best cells (rows [part, m, a, d, c]) after the first pass's
+    ``cells``: up to ``SECOND_PASS_PER_SEED`` per seed, ``max_candidates`` in all."""
+    out = []
+    for i, (s, c) in enumerate(zip(scores, cells, strict=True)):
+        rest = s.copy()
+        rest[c[:, 1], c[:, 2], c[:, 3], c[:, 4]] = 0.0
+        per_seed = max(SECOND_PASS_PER_SEED, opts.candidates_per_seed)
+        out.append(_top_cells(rest, opts.max_candidates, i, per_seed))
+    return out
+
+
+def _merge(first: GraspArray, second: GraspArray) -> GraspArray:
+    """The first pass's grasps, then the second's not suppressed by them, best first."""
+    n = len(first)
+    both = GraspArray.concatenate([first, second])
+    keep = [j for j in range(n, len(both)) if not _suppressed(both, j, list(range(n)))]
+    both = both.take(np.concatenate([np.arange(n), np.asarray(keep, np.int64)]))
+    return both.take(np.argsort(-both.score, kind="stable"))
 
 
 def _suppressed(
@@ -481,12 +519,14 @@ def _decision_input(
     decision, rep: Representation, hand: Hand, raw_points: np.ndarray, rows: np.ndarray
 ):
     """What the decision model reads for the seeds ``rows`` (R,): their representation
-    features (R,A,D,2), or for a ``"points"`` model their raw neighbourhoods (R,K,3) in their
-    angle-0 grasp frames."""
-    if decision.input != "points":
-        return rep.features()[rows]
+    features (R,A,D,2), for a ``"points"`` model their raw neighbourhoods (R,K,3) in their
+    angle-0 grasp frames, for a ``"both"`` model the two joined (``features.joint_inputs``)."""
+    features = rep.features()[rows]
+    if not needs_points(decision.input):
+        return features
     frames = grasp_rotation(rep.views[rows], np.zeros(len(rows), np.float32))
-    return seed_neighbourhoods(raw_points, rep.points[rows], frames, hand.max_width)
+    local = seed_neighbourhoods(raw_points, rep.points[rows], frames, hand.max_width)
+    return model_inputs(decision.input, features, local)
 
 
 def _top_cells(scores: np.ndarray, k: int, part_index: int, per_seed: int) -> np.ndarray:

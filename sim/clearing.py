@@ -70,18 +70,30 @@ class Policy:
 
     ``weights``: a checkpoint root (``<weights>/<hand>/model.safetensors``) for the planner's
     decision model instead of the shipped ``models/weights`` (e.g. a model trained on fewer
-    trials); None keeps the shipped one."""
+    trials); None keeps the shipped one.
+
+    ``sample_top``: execute one of the planner's ``sample_top`` best collision-free grasps, drawn
+    uniformly (seeded per attempt), instead of the best. With the decision model ranking, that
+    is on-policy data collection: the trials land where the model is confident, which is where
+    its confident mistakes are (the exploration policy's random types rarely go there)."""
 
     name: str
     hand: str
     mode: str
     weights: str | None = None
+    sample_top: int = 1
+
+    def __post_init__(self) -> None:
+        if self.sample_top < 1:
+            raise ValueError("sample_top must be >= 1")
 
 
 POLICIES: dict[str, Policy] = {
     "explore": Policy("explore", "inspire", "explore"),
     "model": Policy("model", "inspire", "exploit"),
     "two-finger": Policy("two-finger", "parallel_jaw", "exploit"),
+    # on-policy collection (``sim collect --policy model``): the model's top 5, one at random
+    "model-sample": Policy("model-sample", "inspire", "exploit", sample_top=5),
 }
 
 
@@ -208,7 +220,8 @@ def plate_seed(seed: int, index: int) -> int:
 
 
 def _sub_seed(scene_seed: int, attempt: int, stream: int) -> int:
-    """Independent stream ``stream`` (1 render noise, 2 planner, 3 trial) of one attempt."""
+    """Independent stream ``stream`` (1 render noise, 2 planner, 3 trial, 4 the ``sample_top``
+    draw) of one attempt."""
     ss = np.random.SeedSequence([scene_seed, attempt, stream])
     return int(ss.generate_state(1, np.uint32)[0])
 
@@ -350,7 +363,7 @@ def _attempt(
         mode=policy.mode,
         hand=hand,
         seed=_sub_seed(scene_seed, k, 2),
-        top_k=1,
+        top_k=policy.sample_top,
         num_seeds=PLAN_SEEDS,
     )
     t2 = time.perf_counter()
@@ -363,6 +376,9 @@ def _attempt(
     g = result.grasps
     if len(g) == 0:
         return Attempt(plate_index, k, -1, False, False, "no_grasp", **timing)
+    if len(g) > 1:
+        pick = int(np.random.default_rng(_sub_seed(scene_seed, k, 4)).integers(len(g)))
+        g = g.take(np.array([pick]))
     live_idx = np.flatnonzero(live)
     lab = _target(cloud.points, cloud.labels, np.asarray(g.translation[0], np.float64))
     target = int(live_idx[lab]) if lab >= 0 else -1

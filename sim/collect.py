@@ -1,10 +1,16 @@
 """Simulated data collection (``multigrasp sim collect``): the paper's exploration policy on
 many plates, every executed trial written to the SQLite trial store (DESIGN §12).
 
+``policy="model"`` collects on-policy instead: the decision model (shipped, or ``weights``)
+ranks and one of its 5 best collision-free grasps is executed (``clearing.POLICIES
+["model-sample"]``); a model trained on exploration trials and then on these learns from its
+own confident mistakes (one round of DAgger).
+
 Plates ``0, 1, 2, ...`` of a run are cleared in order of index (``sim.clearing``) until ``N``
 trials are written. Each trial's ``trial_id`` is a pure function of the run and its place in it,
 ``sim-<hand>-<objects>-s<seed>-p<plate>-t<trial>`` (``trial`` counts executed grasps on the
-plate), and a plate's trials are a pure function of ``(seed, plate)``. So:
+plate; an on-policy run puts its policy after ``<objects>``), and a plate's trials are a pure
+function of ``(seed, plate)``. So:
 
 * resuming after a kill re-clears only plates whose trials are not all stored; re-inserting a
   stored trial is a no-op in the store (same id, same content), so nothing is written twice and
@@ -31,12 +37,12 @@ from __future__ import annotations
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from multigrasp.models.features import pack_neighbourhood
 from multigrasp.trials import Trial, TrialStore
 
-from .clearing import Attempt, ObjectSource, Plate, PlateRunner, Policy
+from .clearing import POLICIES, Attempt, ObjectSource, Plate, PlateRunner, Policy
 
 __all__ = ["CollectStats", "collect", "trial_id", "trial_of"]
 
@@ -75,9 +81,13 @@ class CollectStats:
         return self.seen / self.wall_s if self.wall_s > 0 else 0.0
 
 
-def trial_id(hand: str, objects_tag: str, seed: int, plate: int, trial: int) -> str:
-    """The deterministic id of trial ``trial`` of plate ``plate`` of a run."""
-    return f"sim-{hand}-{objects_tag}-s{int(seed)}-p{int(plate)}-t{int(trial)}"
+def trial_id(
+    hand: str, objects_tag: str, seed: int, plate: int, trial: int, policy: str = "explore"
+) -> str:
+    """The deterministic id of trial ``trial`` of plate ``plate`` of a run (the exploration
+    policy's ids carry no policy name: they predate the others)."""
+    run = objects_tag if policy == "explore" else f"{objects_tag}-{policy}"
+    return f"sim-{hand}-{run}-s{int(seed)}-p{int(plate)}-t{int(trial)}"
 
 
 def trial_of(att: Attempt, plate: Plate, policy: Policy, objects_tag: str, seed: int) -> Trial:
@@ -92,7 +102,7 @@ def trial_of(att: Attempt, plate: Plate, policy: Policy, objects_tag: str, seed:
         grasp_type_index=att.c,
         success=att.success,
         source="sim",
-        trial_id=trial_id(policy.hand, objects_tag, seed, plate.index, att.trial),
+        trial_id=trial_id(policy.hand, objects_tag, seed, plate.index, att.trial, policy.name),
         metadata={
             "policy": policy.name,
             "hand": policy.hand,
@@ -139,6 +149,8 @@ def collect(
     workers: int = 2,
     progress: bool = True,
     on_trial: Callable[[Trial, bool], None] | None = None,
+    policy: str = "explore",
+    weights: str | None = None,
 ) -> CollectStats:
     """Collect the first ``trials`` trials of run ``seed`` into the store at ``out``.
 
@@ -146,29 +158,37 @@ def collect(
         out: SQLite trial store path (created if missing).
         trials: N, the run's trial count to reach.
         seed: the run's seed (plate i's scene comes from ``plate_seed(seed, i)``).
-        hand: shipped hand profile executing the exploration policy.
+        hand: shipped hand profile executing the policy.
         objects: ``"builtin"`` or a folder of OBJ/URDF meshes.
         workers: processes clearing plates (1: in this process).
         progress: show a tqdm bar (trials/s, running success).
         on_trial: called after each trial is handled with (trial, created) (tests use it to
             simulate a kill).
+        policy: ``"explore"`` (the paper's) or ``"model"`` (on-policy, see the module doc).
+        weights: checkpoint root of the model policy's decision model (``<weights>/<hand>``);
+            None: the shipped one.
 
     Returns:
         ``CollectStats``.
     """
     from tqdm import tqdm
 
-    policy = Policy("explore", hand, "explore")
+    if policy == "explore":
+        pol = Policy("explore", hand, "explore")
+    elif policy == "model":
+        pol = replace(POLICIES["model-sample"], hand=hand, weights=weights)
+    else:
+        raise ValueError(f"unknown collection policy {policy!r}: 'explore' or 'model'")
     src = ObjectSource(objects)
     tag = src.tag
     stats = CollectStats()
     t0 = time.perf_counter()
 
     def ids(plate: int, trial: int) -> str:
-        return trial_id(hand, tag, seed, plate, trial)
+        return trial_id(hand, tag, seed, plate, trial, pol.name)
 
     bar = tqdm(total=trials, unit="trial", disable=not progress, dynamic_ncols=True)
-    with TrialStore(out) as store, PlateRunner(seed, policy, src, workers) as runner:
+    with TrialStore(out) as store, PlateRunner(seed, pol, src, workers) as runner:
         pending: deque = deque()
         next_plate, empty_run = 0, 0
         while stats.trials < trials:
@@ -194,7 +214,7 @@ def collect(
             if empty_run >= MAX_EMPTY_PLATES:
                 raise RuntimeError(f"{MAX_EMPTY_PLATES} plates in a row without a grasp")
             for att in done[: trials - stats.trials]:
-                trial = trial_of(att, plate, policy, tag, seed)
+                trial = trial_of(att, plate, pol, tag, seed)
                 old = store.get(trial.trial_id)
                 if old is None:
                     _, created = store.insert(trial)

@@ -213,3 +213,28 @@ def test_shipped_inspire_model_is_the_default(planner: Planner):
     # The parallel jaw ships none, and says so.
     res = planner.plan(cloud.points, seed=0, top_k=3, hand="parallel_jaw")
     assert res.models["ranking"] == "antipodal-prior" and res.models["decision"] is None
+
+
+def test_second_pass_when_the_best_cells_collide(planner: Planner, monkeypatch):
+    """When fewer than top_k of the first pass's candidates (each seed's best cell) survive
+    collision, other cells of the same seeds get a second pass: more valid, distinct grasps."""
+    import multigrasp.service.planner as planner_module
+
+    _, cloud = _scene(5, 6)
+    kw = dict(camera_pose=cloud.camera_pose, seed=0, num_seeds=256, top_k=100, max_candidates=60)
+    two = planner.plan(cloud.points, **kw)
+    with monkeypatch.context() as m:
+        m.setattr(planner_module, "_next_cells", lambda s, c, o: [np.zeros((0, 5), np.int64)])
+        one = planner.plan(cloud.points, **kw)
+    assert len(one.grasps) < 60  # some of the first pass collided or were suppressed
+    assert len(two.grasps) > len(one.grasps) and two.num_candidates > one.num_candidates
+    g = two.grasps
+    assert g.collision_free.all() and np.all(np.diff(g.score) <= 0)  # still best first
+    for j in range(len(g)):  # still non-suppressed: no two within 2 cm and 30 degrees
+        d = np.linalg.norm(g.translation - g.translation[j], axis=1)
+        tr = np.einsum("kab,ab->k", g.rotation, g.rotation[j])
+        ang = np.arccos(np.clip((tr - 1) / 2, -1, 1))
+        assert ((d < 0.02) & (ang < np.deg2rad(30.0))).sum() == 1  # itself only
+    # explore mode keeps the paper's one drawn cell per seed: no second pass
+    ex = planner.plan(cloud.points, mode="explore", **kw)
+    assert ex.num_candidates <= 60

@@ -146,3 +146,29 @@ def test_same_seed_same_outcomes():
     keys = ("success_rate", "trials", "successes", "per_category", "reasons", "picked")
     a, b = (bench("explore", scenes=2, seed=SEED, workers=1) for _ in range(2))
     assert {k: a[k] for k in keys} == {k: b[k] for k in keys}
+
+
+def test_on_policy_collection_has_its_own_ids_and_resumes(tmp_path, capsys):
+    """``--policy model``: the shipped model ranks, one of its top 5 is executed; its trial ids
+    name the policy (so they never collide with an exploration run), and a rerun writes
+    nothing (the draw among the top 5 is seeded per attempt)."""
+    db = tmp_path / "onpolicy.db"
+    stats = collect(str(db), 2, seed=SEED, workers=1, progress=False, policy="model")
+    assert stats.written == 2
+    with TrialStore(db) as s:
+        t = s.read("inspire")
+    for tid, meta in zip(t.trial_id, t.metadata, strict=True):
+        m = json.loads(meta)
+        assert m["policy"] == "model-sample"
+        assert tid == trial_id(
+            "inspire", "builtin", SEED, m["scene_index"], m["trial"], m["policy"]
+        )
+        assert "-builtin-model-sample-s1-" in tid
+    before = _rows(db)
+    again = collect(str(db), 2, seed=SEED, workers=1, progress=False, policy="model")
+    assert again.written == 0 and _rows(db) == before
+    with pytest.raises(ValueError, match="unknown collection policy"):
+        collect(str(db), 1, seed=SEED, workers=1, progress=False, policy="random")
+    args = ["sim", "collect", "--trials", "1", "--out", str(db), "--weights", str(tmp_path)]
+    assert main(args) == 2  # --weights only with --policy model
+    assert "--weights needs --policy model" in capsys.readouterr().err

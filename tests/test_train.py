@@ -171,9 +171,11 @@ def test_planner_uses_the_trained_checkpoint(trained):
     assert result.models["decision"] == f"decision-{HAND}"
 
 
-def _write_points_store(path, n: int = 300, seed: int = 0) -> None:
+def _write_points_store(path, n: int = 300, seed: int = 0, joint: bool = False) -> None:
     """Trials with a stored neighbourhood whose outcome is a rule of the points alone: wide
-    point spreads along the closing axis fail (the representation features are noise)."""
+    point spreads along the closing axis fail (the representation features are noise). With
+    ``joint`` the tried cell's representation score must also exceed 0.5: each input alone
+    then explains only part of the outcomes."""
     from multigrasp.models.features import NEIGHBOURS, pack_neighbourhood
 
     dims = hand_dims(HAND)
@@ -182,14 +184,15 @@ def _write_points_store(path, n: int = 300, seed: int = 0) -> None:
         for i in range(n):
             spread = rng.uniform(0.1, 0.9)
             pts = rng.normal(0, 1, (NEIGHBOURS, 3)) * [0.1, spread, 0.1]
+            rep = rng.uniform(0, 1, (dims.num_angles, dims.num_depths, 2))
             store.insert(
                 Trial(
                     hand=HAND,
-                    representation=rng.uniform(0, 1, (dims.num_angles, dims.num_depths, 2)),
+                    representation=rep,
                     angle_index=0,
                     depth_index=0,
                     grasp_type_index=0,
-                    success=bool(spread < 0.5),
+                    success=bool(spread < 0.5 and (rep[0, 0, 0] > 0.5 or not joint)),
                     source="synthetic",
                     trial_id=f"pts-{i:05d}",
                     metadata={"neighbourhood": pack_neighbourhood(pts)},
@@ -220,10 +223,33 @@ def test_points_ablation_trains_and_plans(tmp_path):
     assert result.models["ranking"] == "decision-model" and len(result.grasps) > 0
 
 
+def test_both_inputs_learn_what_neither_alone_can(tmp_path):
+    """``--input both``: the representation and the point embedding side by side; on a rule
+    that needs both it beats the points-only model clearly, and the planner feeds it."""
+    from multigrasp.service.planner import Planner
+
+    path = tmp_path / "joint.sqlite"
+    _write_points_store(path, n=600, joint=True)
+    acc = {}
+    for kind in ("points", "both"):
+        cfg = TrainConfig(seed=0, input=kind, **{**FAST, "epochs": 40})
+        report = train(path, HAND, cfg, tmp_path / kind / HAND, holdout=120)
+        acc[kind] = report.card["metrics"]["accuracy"]
+    assert acc["both"] > 0.85 and acc["both"] > acc["points"] + 0.08, acc
+    rng = np.random.default_rng(0)
+    box = rng.uniform([-0.02, -0.02, 0.46], [0.02, 0.02, 0.5], (4000, 3))
+    table = np.c_[rng.uniform(-0.15, 0.15, (6000, 2)), np.full(6000, 0.5)]
+    result = Planner(weights_dir=tmp_path / "both").plan(
+        np.vstack([box, table]), hand=HAND, seed=0, collision_check=False
+    )
+    assert result.models["ranking"] == "decision-model" and len(result.grasps) > 0
+
+
 def test_angle_sharing_is_refused_for_points(store, capsys):
     args = ["train", "--trials", str(store), "--hand", HAND, "--out", "/tmp/unused"]
-    assert cli_main([*args, "--input", "points", "--angle-shared"]) == 2
-    assert "--angle-shared needs --input representation" in capsys.readouterr().err
+    for kind in ("points", "both"):
+        assert cli_main([*args, "--input", kind, "--angle-shared"]) == 2
+        assert "--angle-shared needs --input representation" in capsys.readouterr().err
 
 
 def test_points_ablation_needs_stored_neighbourhoods(store):
@@ -281,3 +307,52 @@ def test_point_feature_ablation_model_shapes_and_blob():
     zero = torch.zeros(2, dtype=torch.long)
     masked_bce(out, zero, zero, zero, torch.tensor([1.0, 0.0])).backward()
     assert model.encoder.point_mlp[0].weight.grad.abs().sum() > 0
+    # "both": neighbourhood then representation in one row, split back exactly by the model
+    from multigrasp.models.features import HybridDecisionModel, joint_inputs
+
+    rep = rng.uniform(0, 1, (2, dims.num_angles, dims.num_depths, 2)).astype(np.float32)
+    joint = joint_inputs(pts.numpy(), rep)
+    assert joint.shape == (2, NEIGHBOURS * 3 + rep[0].size)
+    np.testing.assert_array_equal(joint[:, NEIGHBOURS * 3 :].reshape(rep.shape), rep)
+    hybrid = HybridDecisionModel(dims.num_angles, dims.num_depths, dims.num_types, hidden=32)
+    out = hybrid(torch.from_numpy(joint))
+    assert out.shape == (2, dims.num_angles, dims.num_depths, dims.num_types)
+    changed = joint.copy()
+    changed[:, -1] += 0.5  # the representation half reaches the logits
+    assert not torch.allclose(out, hybrid(torch.from_numpy(changed)))
+
+
+def test_pooled_stores_train_on_their_union(store, tmp_path, capsys):
+    """Two stores (exploration + on-policy) pool into one training set; the card lists both;
+    a store given twice (its trial ids twice) is refused."""
+    other = tmp_path / "other.sqlite"
+    _write_rule_store(other, n=100, seed=1)
+    with TrialStore(other) as s:  # distinct ids: another run
+        t = s.read()
+    renamed = tmp_path / "renamed.sqlite"
+    with TrialStore(renamed) as s:
+        for i in range(len(t)):
+            s.insert(
+                Trial(
+                    hand=HAND, representation=t.features[i], angle_index=int(t.a[i]),
+                    depth_index=int(t.d[i]), grasp_type_index=int(t.c[i]),
+                    success=bool(t.success[i]), source="synthetic", trial_id=f"more-{i:05d}",
+                )
+            )  # fmt: skip
+    report = train([store, renamed], HAND, TrainConfig(seed=0, **{**FAST, "epochs": 1}), None)
+    data = report.card["training_data"]
+    assert data["store_trials"] == 500 and data["store"] == [str(store), str(renamed)]
+    assert f"--trials {store} {renamed} " in report.card["command"]
+    with pytest.raises(TrainingDataError, match="share trial ids"):
+        train([store, store], HAND, TrainConfig(seed=0, **FAST), None)
+    out = tmp_path / "ckpt"
+    args = ["train", "--trials", str(store), str(renamed), "--hand", HAND, "--epochs", "1"]
+    assert cli_main([*args, "--no-progress", "--out", str(out)]) == 0
+    card = json.loads((out / CARD_FILE).read_text())
+    assert card["training_data"]["size"] == 450  # 500 pooled, 50 held out (10 %)
+
+
+def test_reading_a_store_leaves_its_file_unchanged(store):
+    before = store.read_bytes()
+    train(store, HAND, TrainConfig(seed=0, **{**FAST, "epochs": 1}), None)
+    assert store.read_bytes() == before  # a shipped training set stays byte-identical
