@@ -3,9 +3,10 @@
 Sizes {100, 250, 500, 1000, 2000, 4500} (those the store has, plus "all") × 3 random subsets,
 one fixed held-out split (500, or 10 % below 1000 trials), the paper's training recipe, for
 four models: the paper's (per-angle outputs), ours (one set of weights for every angle), the
-ablation (raw point features) and the shipped input (the representation and the point
-embedding side by side); the last two only where the store holds neighbourhoods. Writes the table into bench/RESULTS.md (section ``learning_curve``) and the
-plot next to it as bench/learning_curve.png.
+ablation (raw point features, the shipped input) and both (the representation and the point
+embedding side by side); the last two only where the store holds neighbourhoods. Writes the
+table into bench/RESULTS.md (section ``learning_curve``) and the plot next to it as
+bench/learning_curve.png.
 
 Usage: python bench/learning_curve.py --trials trials.db --hand inspire [--repeats 3]
        python bench/learning_curve.py --synthetic 5000   # planted-rule data, to check the code
@@ -60,7 +61,7 @@ def main() -> None:
         }
         if not args.synthetic:
             variants["ablation (raw points)"] = {"input": "points"}
-            variants["shipped (representation + points)"] = {"input": "both"}
+            variants["both (representation + points)"] = {"input": "both"}
         curves, start = {}, time.perf_counter()
         for label, extra in variants.items():
             cfg = TrainConfig(epochs=args.epochs, seed=args.seed, progress=False, **extra)

@@ -133,6 +133,8 @@ class PointDecisionModel(nn.Module):
     trained end to end with the same masked BCE on the tried cell."""
 
     input = "points"
+    #: values per (angle, depth) cell the decision model reads: the embedding's two
+    _channels = 2
 
     def __init__(
         self,
@@ -150,35 +152,21 @@ class PointDecisionModel(nn.Module):
             raise ValueError("angle sharing needs the representation as input, not points")
         self.angle_shared = False
         self.encoder = PointFeatureEncoder(num_angles, num_depths)
-        self.decision = DecisionModel(num_angles, num_depths, num_types, hidden)
+        self.decision = DecisionModel(
+            num_angles, num_depths, num_types, hidden, in_channels=self._channels
+        )
 
     def forward(self, points: torch.Tensor) -> torch.Tensor:
         """points: (B,K,3) float32 → (B,A,D,C) logits."""
         return self.decision(self.encoder(points))
 
 
-class HybridDecisionModel(nn.Module):
+class HybridDecisionModel(PointDecisionModel):
     """The representation and :class:`PointFeatureEncoder`'s embedding side by side, (A,D,4)
     per seed, into the decision model (``input="both"``), trained end to end."""
 
     input = "both"
-
-    def __init__(
-        self,
-        num_angles: int,
-        num_depths: int,
-        num_types: int,
-        hidden: int = 256,
-        angle_shared: bool = False,
-    ):
-        super().__init__()
-        self.num_angles, self.num_depths, self.num_types = num_angles, num_depths, num_types
-        self.hidden = hidden
-        if angle_shared:  # the embedding half has no circular meaning
-            raise ValueError("angle sharing needs the representation as input, not points")
-        self.angle_shared = False
-        self.encoder = PointFeatureEncoder(num_angles, num_depths)
-        self.decision = DecisionModel(num_angles, num_depths, num_types, hidden, in_channels=4)
+    _channels = 4  # score, width, then the embedding's two
 
     def forward(self, joint: torch.Tensor) -> torch.Tensor:
         """joint: (B,K·3+A·D·2) float32 (:func:`joint_inputs`) → (B,A,D,C) logits."""

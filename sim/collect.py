@@ -38,6 +38,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 from multigrasp.models.features import pack_neighbourhood
 from multigrasp.trials import Trial, TrialStore
@@ -126,6 +127,22 @@ def trial_of(att: Attempt, plate: Plate, policy: Policy, objects_tag: str, seed:
     )
 
 
+def _require_checkpoint(hand: str, weights: str | None) -> None:
+    """Refuse an on-policy run without a loadable decision model for ``hand`` (the planner
+    would silently rank by the antipodal prior, and the trials would not be on-policy).
+
+    Raises:
+        CheckpointError: none under ``<weights or the shipped weights>/<hand>``, or unusable.
+    """
+    from multigrasp.models.decision import load_checkpoint
+    from multigrasp.models.train import hand_dims
+    from multigrasp.service.planner import WEIGHTS_DIR
+
+    dims = hand_dims(hand)
+    root = Path(weights) if weights is not None else WEIGHTS_DIR
+    load_checkpoint(root / hand, hand, dims.num_angles, dims.num_depths, dims.num_types)
+
+
 def _stored_plate(
     store: TrialStore, ids: Callable[[int, int], str], plate: int
 ) -> tuple[int, bool]:
@@ -168,6 +185,9 @@ def collect(
         weights: checkpoint root of the model policy's decision model (``<weights>/<hand>``);
             None: the shipped one.
 
+    Raises:
+        CheckpointError: ``policy="model"`` without a usable checkpoint for ``hand``.
+
     Returns:
         ``CollectStats``.
     """
@@ -177,6 +197,7 @@ def collect(
         pol = Policy("explore", hand, "explore")
     elif policy == "model":
         pol = replace(POLICIES["model-sample"], hand=hand, weights=weights)
+        _require_checkpoint(hand, weights)
     else:
         raise ValueError(f"unknown collection policy {policy!r}: 'explore' or 'model'")
     src = ObjectSource(objects)

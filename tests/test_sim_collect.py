@@ -169,6 +169,9 @@ def test_on_policy_collection_has_its_own_ids_and_resumes(tmp_path, capsys):
     assert again.written == 0 and _rows(db) == before
     with pytest.raises(ValueError, match="unknown collection policy"):
         collect(str(db), 1, seed=SEED, workers=1, progress=False, policy="random")
+    args = ["sim", "collect", "--trials", "1", "--out", str(db), "--policy", "model"]
+    assert main([*args, "--weights", str(tmp_path)]) == 2  # no inspire/ checkpoint there
+    assert "checkpoint directory" in capsys.readouterr().err
     args = ["sim", "collect", "--trials", "1", "--out", str(db), "--weights", str(tmp_path)]
     assert main(args) == 2  # --weights only with --policy model
     assert "--weights needs --policy model" in capsys.readouterr().err

@@ -200,8 +200,20 @@ def _write_points_store(path, n: int = 300, seed: int = 0, joint: bool = False) 
             )
 
 
-def test_points_ablation_trains_and_plans(tmp_path):
+def _assert_plans_with(weights_dir) -> None:
+    """The planner loads the checkpoint under ``weights_dir`` and ranks a box with it."""
     from multigrasp.service.planner import Planner
+
+    rng = np.random.default_rng(0)
+    box = rng.uniform([-0.02, -0.02, 0.46], [0.02, 0.02, 0.5], (4000, 3))
+    table = np.c_[rng.uniform(-0.15, 0.15, (6000, 2)), np.full(6000, 0.5)]
+    result = Planner(weights_dir=weights_dir).plan(
+        np.vstack([box, table]), hand=HAND, seed=0, collision_check=False
+    )
+    assert result.models["ranking"] == "decision-model" and len(result.grasps) > 0
+
+
+def test_points_ablation_trains_and_plans(tmp_path):
 
     path = tmp_path / "pts.sqlite"
     _write_points_store(path)
@@ -214,19 +226,12 @@ def test_points_ablation_trains_and_plans(tmp_path):
     model, card = load_checkpoint(tmp_path / "w" / HAND, HAND, *hand_dims(HAND).__dict__.values())
     assert model.input == card["input"] == "points"
     # the planner feeds such a model raw neighbourhoods
-    rng = np.random.default_rng(0)
-    box = rng.uniform([-0.02, -0.02, 0.46], [0.02, 0.02, 0.5], (4000, 3))
-    table = np.c_[rng.uniform(-0.15, 0.15, (6000, 2)), np.full(6000, 0.5)]
-    result = Planner(weights_dir=tmp_path / "w").plan(
-        np.vstack([box, table]), hand=HAND, seed=0, collision_check=False
-    )
-    assert result.models["ranking"] == "decision-model" and len(result.grasps) > 0
+    _assert_plans_with(tmp_path / "w")
 
 
 def test_both_inputs_learn_what_neither_alone_can(tmp_path):
     """``--input both``: the representation and the point embedding side by side; on a rule
     that needs both it beats the points-only model clearly, and the planner feeds it."""
-    from multigrasp.service.planner import Planner
 
     path = tmp_path / "joint.sqlite"
     _write_points_store(path, n=600, joint=True)
@@ -236,13 +241,7 @@ def test_both_inputs_learn_what_neither_alone_can(tmp_path):
         report = train(path, HAND, cfg, tmp_path / kind / HAND, holdout=120)
         acc[kind] = report.card["metrics"]["accuracy"]
     assert acc["both"] > 0.85 and acc["both"] > acc["points"] + 0.08, acc
-    rng = np.random.default_rng(0)
-    box = rng.uniform([-0.02, -0.02, 0.46], [0.02, 0.02, 0.5], (4000, 3))
-    table = np.c_[rng.uniform(-0.15, 0.15, (6000, 2)), np.full(6000, 0.5)]
-    result = Planner(weights_dir=tmp_path / "both").plan(
-        np.vstack([box, table]), hand=HAND, seed=0, collision_check=False
-    )
-    assert result.models["ranking"] == "decision-model" and len(result.grasps) > 0
+    _assert_plans_with(tmp_path / "both")
 
 
 def test_angle_sharing_is_refused_for_points(store, capsys):
