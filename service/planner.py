@@ -166,17 +166,10 @@ class Planner:
         if opts.collision_check and len(grasps):
             grasps = self._collision(scene, hand, grasps, opts, clock)
             if len(grasps) < opts.top_k and opts.mode == "exploit":
-                # Each seed's best cell collided (a flat object on the table, a crowded corner):
-                # its other angles, depths and types may not. One more pass over those (not in
-                # explore mode: the paper's policy tries one drawn type per seed).
-                more = _candidates(
-                    parts, _next_cells(scores, cells, opts), scores, hand, opts.approach_distance
+                grasps, more = self._second_pass(
+                    scene, hand, grasps, parts, cells, scores, opts, clock
                 )
-                more = more.take(np.argsort(-more.score, kind="stable")[: opts.max_candidates])
-                num_candidates += len(more)
-                if len(more):
-                    grasps = _merge(grasps, self._collision(scene, hand, more, opts, clock))
-                    grasps = grasps.take(np.arange(min(len(grasps), opts.top_k)))
+                num_candidates += more
         else:
             grasps = grasps.sorted().nms()
             grasps = grasps.take(np.arange(min(len(grasps), opts.top_k)))
@@ -287,6 +280,20 @@ class Planner:
         result.collision_free[:] = True
         clock.lap("nms")
         return result
+
+    def _second_pass(self, scene, hand, first, parts, cells, scores, opts, clock):
+        """(grasps, candidates checked): the first pass's collision-free grasps topped up from
+        the seeds' next cells. Each seed's best cell collided (a flat object on the table, a
+        crowded corner), but its other angles, depths and types may not. Not in explore mode:
+        the paper's policy tries one drawn type per seed."""
+        more = _candidates(
+            parts, _next_cells(scores, cells, opts), scores, hand, opts.approach_distance
+        )
+        more = more.take(np.argsort(-more.score, kind="stable")[: opts.max_candidates])
+        if len(more) == 0:
+            return first, 0
+        grasps = _merge(first, self._collision(scene, hand, more, opts, clock))
+        return grasps.take(np.arange(min(len(grasps), opts.top_k))), len(more)
 
 
 #: Survivors of the final-pose check whose corridors are checked at once.
