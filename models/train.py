@@ -104,6 +104,18 @@ class TrialSet:
             )
         )
 
+    @staticmethod
+    def concatenate(parts: list[TrialSet]) -> TrialSet:
+        """The trials of ``parts`` one after another (points only if the first has them)."""
+        return TrialSet(
+            *(
+                None
+                if getattr(parts[0], k) is None
+                else np.concatenate([getattr(t, k) for t in parts])
+                for k in TrialSet.__dataclass_fields__
+            )
+        )
+
     def sha256(self) -> str:
         """Content hash: features bytes + tried cells + labels, in order."""
         h = hashlib.sha256()
@@ -164,14 +176,7 @@ def load_trials(
         parts = [load_trials(p, hand, dims, points) for p in path]
         if not parts:
             raise TrainingDataError("no trial store given")
-        cat = TrialSet(
-            *(
-                None
-                if getattr(parts[0], k) is None
-                else np.concatenate([getattr(t, k) for t in parts])
-                for k in TrialSet.__dataclass_fields__
-            )
-        )
+        cat = TrialSet.concatenate(parts)
         if len(np.unique(cat.trial_id)) != len(cat):
             raise TrainingDataError("the trial stores share trial ids (the same run twice?)")
         return cat.take(np.argsort(cat.trial_id, kind="stable"))
