@@ -164,10 +164,11 @@ class Planner:
         grasps, decision, parts, cells, scores = self._candidates(scene, hand, opts, rng, clock)
         num_candidates = len(grasps)
         if opts.collision_check and len(grasps):
-            grasps = self._collision(scene, hand, grasps, opts, clock)
+            cs = collision.build_collision_scene(scene)
+            grasps = self._collision(cs, hand, grasps, opts, clock)
             if len(grasps) < opts.top_k and opts.mode == "exploit":
                 grasps, more = self._second_pass(
-                    scene, hand, grasps, parts, cells, scores, opts, clock
+                    cs, hand, grasps, parts, cells, scores, opts, clock
                 )
                 num_candidates += more
         else:
@@ -239,23 +240,29 @@ class Planner:
         rep.views = (rep.views @ R).astype(np.float32)
         return _Part(rep, R.T, -R.T @ t)
 
-    def _collision(self, scene, hand, grasps: GraspArray, opts: PlanOptions, clock) -> GraspArray:
+    def _collision(
+        self, cs, hand, grasps: GraspArray, opts: PlanOptions, clock, kept: GraspArray | None = None
+    ) -> GraspArray:
         """Collision-free, non-suppressed, exactly verified grasps, best first (≤ top_k).
 
         All candidates get the batched final-pose check; then, in score order, the survivors
         get the corridor check in chunks and NMS against the grasps already accepted, and only
         a grasp about to be accepted pays for the exact check. This is NMS over the free set,
         without checking corridors or exact geometry of grasps that would be suppressed anyway.
+        ``cs``: the scene's ``collision.CollisionScene``; ``kept``: grasps accepted by an earlier
+        pass, which suppress and count towards top_k (they are not returned again).
         """
-        cs = collision.build_collision_scene(scene)
         centers, radii = collision.posed_spheres(hand, grasps.q_preshape, grasps.wrist)
         hit = collision.sets_collide(cs, centers, radii)
         order = np.flatnonzero(~hit)[np.argsort(-grasps.score[~hit], kind="stable")]
         free, centers = grasps.take(order), centers[order]
         clock.lap("collision")
         accepted: list[int] = []
+        budget = opts.top_k - (len(kept) if kept is not None else 0)
+        near_t = [] if kept is None else list(kept.translation)
+        near_R = [] if kept is None else list(kept.rotation)
         for start in range(0, len(free), _CHUNK):
-            if len(accepted) >= opts.top_k:
+            if len(accepted) >= budget:
                 break
             chunk = np.arange(start, min(start + _CHUNK, len(free)))
             posed = collision.PosedHands(
@@ -268,20 +275,22 @@ class Planner:
             clock.lap("collision")
             for i in np.flatnonzero(~corridor_hit):
                 j = int(chunk[i])
-                if _suppressed(free, j, accepted):
+                if _suppressed(free.translation[j], free.rotation[j], near_t, near_R):
                     continue
                 clock.lap("nms")
                 if collision.verify_one(cs, posed, int(i), approach[i], opts.approach_distance):
                     accepted.append(j)
+                    near_t.append(free.translation[j])
+                    near_R.append(free.rotation[j])
                 clock.lap("verify")
-                if len(accepted) >= opts.top_k:
+                if len(accepted) >= budget:
                     break
         result = free.take(np.asarray(accepted, np.int64))
         result.collision_free[:] = True
         clock.lap("nms")
         return result
 
-    def _second_pass(self, scene, hand, first, parts, cells, scores, opts, clock):
+    def _second_pass(self, cs, hand, first, parts, cells, scores, opts, clock):
         """(grasps, candidates checked): the first pass's collision-free grasps topped up from
         the seeds' next cells. Each seed's best cell collided (a flat object on the table, a
         crowded corner), but its other angles, depths and types may not. Not in explore mode:
@@ -292,8 +301,10 @@ class Planner:
         more = more.take(np.argsort(-more.score, kind="stable")[: opts.max_candidates])
         if len(more) == 0:
             return first, 0
-        grasps = _merge(first, self._collision(scene, hand, more, opts, clock))
-        return grasps.take(np.arange(min(len(grasps), opts.top_k))), len(more)
+        grasps = GraspArray.concatenate(
+            [first, self._collision(cs, hand, more, opts, clock, first)]
+        )
+        return grasps.take(np.argsort(-grasps.score, kind="stable")), len(more)
 
 
 #: Survivors of the final-pose check whose corridors are checked at once.
@@ -318,29 +329,20 @@ def _next_cells(
     return out
 
 
-def _merge(first: GraspArray, second: GraspArray) -> GraspArray:
-    """The first pass's grasps, then the second's not suppressed by them, best first."""
-    n = len(first)
-    both = GraspArray.concatenate([first, second])
-    keep = [j for j in range(n, len(both)) if not _suppressed(both, j, list(range(n)))]
-    both = both.take(np.concatenate([np.arange(n), np.asarray(keep, np.int64)]))
-    return both.take(np.argsort(-both.score, kind="stable"))
-
-
 def _suppressed(
-    g: GraspArray,
-    j: int,
-    kept: list[int],
+    t: np.ndarray,
+    R: np.ndarray,
+    kept_t: list[np.ndarray],
+    kept_R: list[np.ndarray],
     translation: float = 0.02,
     rotation: float = np.deg2rad(30.0),
 ) -> bool:
-    """Grasp j lies within `translation` (m) and `rotation` (rad) of a kept one (the rule of
-    GraspArray.nms)."""
-    if not kept:
+    """A grasp at t (3,), R (3,3) lies within `translation` (m) and `rotation` (rad) of a kept
+    one (kept_t, kept_R: their translations and rotations; the rule of GraspArray.nms)."""
+    if not kept_t:
         return False
-    k = np.asarray(kept)
-    d = np.linalg.norm(g.translation[k] - g.translation[j], axis=1)
-    tr = np.einsum("kab,ab->k", g.rotation[k], g.rotation[j])
+    d = np.linalg.norm(np.asarray(kept_t) - t, axis=1)
+    tr = np.einsum("kab,ab->k", np.asarray(kept_R), R)
     ang = np.arccos(np.clip((tr - 1) / 2, -1, 1))
     return bool(np.any((d < translation) & (ang < rotation)))
 
