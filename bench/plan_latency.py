@@ -1,7 +1,9 @@
 """Planning latency per stage vs. cloud size and candidate count.
 
 Scenes are synthetic clutter (sim.scenes) rendered by the overhead D415-like camera at full
-640×480 (~300k points); the 20k and 100k rows are random subsets of the same clouds.
+640×480 (~300k points); the 20k and 100k rows are random subsets of the same clouds. Rows ask
+for the default top_k 10; the last asks for 100, which the first collision pass cannot fill,
+so the second pass over the seeds' next cells runs (its candidates count as checked).
 Usage: python bench/plan_latency.py [--scenes 3] [--repeats 5]
 """
 
@@ -35,38 +37,39 @@ def main() -> None:
     planner = Planner()
     planner.plan(clouds[0].points, seed=0)  # warm-up: imports, thread pools, caches
     rows = []
-    for n_points in (20_000, 100_000, 300_000):
-        for n_cand in (100, 500, 2000):
-            samples: dict[str, list[float]] = {k: [] for k in STAGES + ["total"]}
-            n_grasps, n_checked = [], []
-            for i, sc in enumerate(clouds):
-                rng = np.random.default_rng(i)
-                pts = sc.points
-                if n_points < len(pts):
-                    pts = pts[rng.choice(len(pts), n_points, replace=False)]
-                # One cell per grasp point by default; more per point when the budget exceeds
-                # the points, so a 2000-candidate row really checks 2000 candidates.
-                per_seed = max(1, -(-2 * n_cand // 1024))
-                for r in range(args.repeats):
-                    t0 = time.perf_counter()
-                    res = planner.plan(
-                        pts, max_candidates=n_cand, candidates_per_seed=per_seed, seed=r
-                    )
-                    wall = (time.perf_counter() - t0) * 1000
-                    for k in STAGES:
-                        samples[k].append(res.timing_ms.get(k, 0.0))
-                    samples["total"].append(wall)
-                    n_grasps.append(len(res.grasps))
-                    n_checked.append(res.num_candidates)
-            med = {k: float(np.median(v)) for k, v in samples.items()}
-            p90 = float(np.percentile(samples["total"], 90))
-            rows.append(
-                [f"{n_points // 1000}k", f"{n_cand} ({np.mean(n_checked):.0f})"]
-                + [med[k] for k in STAGES]
-                + [med["total"], p90, float(np.mean(n_grasps))]
-            )
-            print(rows[-1], flush=True)
-    header = ["points", "candidates (checked)"] + [f"{k} ms" for k in STAGES]
+    cases = [(n, c, 10) for n in (20_000, 100_000, 300_000) for c in (100, 500, 2000)]
+    for n_points, n_cand, top_k in [*cases, (300_000, 500, 100)]:
+        samples: dict[str, list[float]] = {k: [] for k in STAGES + ["total"]}
+        n_grasps, n_checked = [], []
+        for i, sc in enumerate(clouds):
+            rng = np.random.default_rng(i)
+            pts = sc.points
+            if n_points < len(pts):
+                pts = pts[rng.choice(len(pts), n_points, replace=False)]
+            # One cell per grasp point by default; more per point when the budget exceeds
+            # the points, so a 2000-candidate row really checks 2000 candidates.
+            per_seed = max(1, -(-2 * n_cand // 1024))
+            for r in range(args.repeats):
+                t0 = time.perf_counter()
+                res = planner.plan(
+                    pts, max_candidates=n_cand, candidates_per_seed=per_seed, seed=r,
+                    top_k=top_k,
+                )  # fmt: skip
+                wall = (time.perf_counter() - t0) * 1000
+                for k in STAGES:
+                    samples[k].append(res.timing_ms.get(k, 0.0))
+                samples["total"].append(wall)
+                n_grasps.append(len(res.grasps))
+                n_checked.append(res.num_candidates)
+        med = {k: float(np.median(v)) for k, v in samples.items()}
+        p90 = float(np.percentile(samples["total"], 90))
+        rows.append(
+            [f"{n_points // 1000}k", top_k, f"{n_cand} ({np.mean(n_checked):.0f})"]
+            + [med[k] for k in STAGES]
+            + [med["total"], p90, float(np.mean(n_grasps))]
+        )
+        print(rows[-1], flush=True)
+    header = ["points", "top_k", "candidates (checked)"] + [f"{k} ms" for k in STAGES]
     header += ["total median ms", "total p90 ms", "grasps returned"]
     body = table(header, rows)
     body += (
