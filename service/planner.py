@@ -212,8 +212,7 @@ class Planner:
             for i, s in enumerate(scores)
         ]
         _lap(clock, "decision")
-        grasps = _candidates(parts, cells, scores, hand, opts.approach_distance)
-        grasps = grasps.take(np.argsort(-grasps.score, kind="stable")[: opts.max_candidates])
+        grasps = _best(_candidates(parts, cells, scores, hand, opts.approach_distance), opts)
         _lap(clock, "candidates")
         return grasps, decision, parts, cells, scores
 
@@ -298,17 +297,22 @@ class Planner:
         more = _candidates(
             parts, _next_cells(scores, cells, opts), scores, hand, opts.approach_distance
         )
-        more = more.take(np.argsort(-more.score, kind="stable")[: opts.max_candidates])
+        more = _best(more, opts)
         if len(more) == 0:
             return first, 0
         grasps = GraspArray.concatenate(
             [first, self._collision(cs, hand, more, opts, clock, first)]
         )
-        return grasps.take(np.argsort(-grasps.score, kind="stable")), len(more)
+        return grasps.sorted(), len(more)
 
 
 #: Survivors of the final-pose check whose corridors are checked at once.
 _CHUNK = 32
+
+
+def _best(grasps: GraspArray, opts: PlanOptions) -> GraspArray:
+    """The ``max_candidates`` best-scored candidates, best first (stable)."""
+    return grasps.sorted().take(np.arange(min(len(grasps), opts.max_candidates)))
 
 
 #: Cells per seed the second collision pass may take (the first takes candidates_per_seed).

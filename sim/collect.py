@@ -194,7 +194,7 @@ def collect(
     from tqdm import tqdm
 
     if policy == "explore":
-        pol = Policy("explore", hand, "explore")
+        pol = replace(POLICIES["explore"], hand=hand)
     elif policy == "model":
         pol = replace(POLICIES["model-sample"], hand=hand, weights=weights)
         _require_checkpoint(hand, weights)
