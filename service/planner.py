@@ -38,6 +38,11 @@ Mode = Literal["exploit", "explore"]
 #: Relative score given up per depth index short of the deepest under the antipodal prior:
 #: a tie-break, far below any real score step, that keeps scores in [0, 1].
 DEPTH_TIE_BREAK = 1e-4
+#: Exploit mode ranks only cells whose antipodal score reaches this. In the shipped exploration
+#: set the grasps below it succeeded 31-42 % of the time (>= 51 % above), and they are 7 % of its
+#: trials, too few for the decision model to rank them: left in, they are where it is most
+#: overconfident (most of its executed picks in the simulator had scores below 0.5).
+MIN_ANTIPODAL = 0.3
 
 
 @dataclass
@@ -59,6 +64,7 @@ class PlanOptions:
     approach_distance: float = 0.10
     max_approach_angle: float = float(np.pi / 3)
     candidates_per_seed: int = 1
+    min_antipodal: float = MIN_ANTIPODAL
 
     def validate(self) -> None:
         checks = [
@@ -73,6 +79,7 @@ class PlanOptions:
                 "max_approach_angle must be in (0, pi] rad",
             ),
             (self.mode in ("exploit", "explore"), "mode must be 'exploit' or 'explore'"),
+            (0.0 <= self.min_antipodal <= 1.0, "min_antipodal must be in [0, 1]"),
         ]
         for ok, msg in checks:
             if not ok:
@@ -203,7 +210,16 @@ class Planner:
         table = self.feasibility(hand)
         scores = [
             _cell_scores(
-                p.rep, hand, allowed, decision, opts.mode, rng, ok, table, scene.raw_points
+                p.rep,
+                hand,
+                allowed,
+                decision,
+                opts.mode,
+                rng,
+                ok,
+                table,
+                scene.raw_points,
+                opts.min_antipodal,
             )
             for p, ok in zip(parts, cone, strict=True)
         ]
@@ -483,11 +499,13 @@ def _cell_scores(
     seed_ok: np.ndarray,
     table: FeasibilityTable,
     raw_points: np.ndarray,
+    min_antipodal: float = MIN_ANTIPODAL,
 ) -> np.ndarray:
     """(M,A,D,C) ranking score per cell; 0 where the parallel grasp is infeasible, the hand
     cannot pre-shape that type at that width and depth, or the seed's approach is outside the
-    cone (seed_ok (M,) False). raw_points (R,3): the observed cloud, for a decision model that
-    reads raw neighbourhoods (the shipped Inspire model) instead of the representation."""
+    cone (seed_ok (M,) False), and in exploit mode where the antipodal score is below
+    ``min_antipodal``. raw_points (R,3): the observed cloud, for a decision model that reads
+    raw neighbourhoods (the shipped Inspire model) instead of the representation."""
     M, A, D = rep.scores.shape
     C = len(hand.grasp_types)
     depth = np.broadcast_to(rep.depths[None, None, :], rep.widths.shape)
@@ -513,6 +531,7 @@ def _cell_scores(
         out = np.zeros((M, A, D, C), np.float32)
         out[m, a, d, types] = cand[m, a, d]
         return out
+    valid &= (rep.scores >= min_antipodal)[..., None]
     if decision is not None:
         needed = valid.any(axis=(2, 3))  # (M,A): rows of cells the ranking can use
         rows = np.flatnonzero(needed.any(axis=1))  # seeds worth a forward pass

@@ -108,6 +108,22 @@ def test_explore_mode_and_type_filter(planner: Planner):
     assert set(res2.grasps.type_index.tolist()) <= {0, 5}
 
 
+def test_exploit_skips_cells_below_the_antipodal_floor(planner: Planner):
+    """Exploit ranks only cells the representation rates >= min_antipodal (both rankings);
+    explore (the paper's data-collection policy) ignores the floor."""
+    _, cloud = _scene(9, 6)
+    kw = dict(seed=2, top_k=100, max_candidates=2000, candidates_per_seed=20)
+    for hand in ("inspire", "parallel_jaw"):
+        low = planner.plan(cloud.points, hand=hand, min_antipodal=0.0, **kw).grasps
+        assert (low.antipodal_score < 0.5).any()  # the scene has poor cells to drop
+        high = planner.plan(cloud.points, hand=hand, min_antipodal=0.5, **kw).grasps
+        assert len(high) > 0 and (high.antipodal_score >= 0.5).all()
+    explore = planner.plan(cloud.points, mode="explore", min_antipodal=1.0, **kw).grasps
+    assert (explore.antipodal_score < 1.0).any()
+    with pytest.raises(InvalidParameterError, match="min_antipodal"):
+        planner.plan(cloud.points, min_antipodal=1.5)
+
+
 def test_prior_is_declared_and_augment_runs(planner: Planner):
     _, cloud = _scene(6, 3)
     res = planner.plan(cloud.points, augment=2, seed=0, top_k=5)
