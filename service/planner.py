@@ -29,7 +29,13 @@ from multigrasp.models.representation.analytic import AnalyticRepresentation
 from multigrasp.models.representation.base import Representation, grasp_rotation
 from multigrasp.service import collision
 from multigrasp.service.grasps import GraspArray, frame_pose
-from multigrasp.service.preprocess import SceneCloud, Workspace, preprocess, select_seeds
+from multigrasp.service.preprocess import (
+    SceneCloud,
+    Workspace,
+    object_segments,
+    preprocess,
+    select_seeds,
+)
 
 #: Shipped checkpoints live in models/weights/<hand>/.
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "models" / "weights"
@@ -43,6 +49,12 @@ DEPTH_TIE_BREAK = 1e-4
 #: trials, too few for the decision model to rank them: left in, they are where it is most
 #: overconfident (most of its executed picks in the simulator had scores below 0.5).
 MIN_ANTIPODAL = 0.3
+#: Exploit mode weighs a seed's cells by 1 / (1 + (d / CENTROID_SCALE)^2), d the horizontal
+#: distance (m) from the grasp point to its segment's centroid: the farther off the centre, the
+#: more torque gravity puts on the grasp while lifting. Off-centre grasps on long objects were
+#: the decision model's most common failure in the simulator (its input is a local
+#: neighbourhood: it cannot see where the object's centre is). 0 turns the weight off.
+CENTROID_SCALE = 0.06
 
 
 @dataclass
@@ -65,6 +77,7 @@ class PlanOptions:
     max_approach_angle: float = float(np.pi / 3)
     candidates_per_seed: int = 1
     min_antipodal: float = MIN_ANTIPODAL
+    centroid_scale: float = CENTROID_SCALE
 
     def validate(self) -> None:
         checks = [
@@ -80,6 +93,7 @@ class PlanOptions:
             ),
             (self.mode in ("exploit", "explore"), "mode must be 'exploit' or 'explore'"),
             (0.0 <= self.min_antipodal <= 1.0, "min_antipodal must be in [0, 1]"),
+            (0.0 <= self.centroid_scale <= 1.0, "centroid_scale must be 0..1 m"),
         ]
         for ok, msg in checks:
             if not ok:
@@ -223,6 +237,9 @@ class Planner:
             )
             for p, ok in zip(parts, cone, strict=True)
         ]
+        if opts.mode == "exploit" and opts.centroid_scale > 0:
+            weight = centroid_weight(scene, parts[0].rep.seed_index, opts.centroid_scale)
+            scores = [s * weight[:, None, None, None] for s in scores]  # parts share the seeds
         cells = [
             _top_cells(s, opts.max_candidates, i, opts.candidates_per_seed)
             for i, s in enumerate(scores)
@@ -476,6 +493,28 @@ def type_prior(hand: Hand, widths: np.ndarray, depth_index: np.ndarray, num_dept
     return (1.0 - 0.05 * dist).astype(np.float32)
 
 
+def centroid_weight(scene: SceneCloud, seed_index: np.ndarray, scale: float) -> np.ndarray:
+    """(M,) float32 ranking weight 1 / (1 + (d / scale)^2) of the seeds (indices into
+    ``scene.points``), d (m) the distance from the seed to the centroid of its segment
+    (``preprocess.object_segments``), horizontal when the up direction is known (the camera
+    pose's gravity, else the support plane's normal): the lever arm gravity acts on."""
+    labels = object_segments(scene)
+    seg = labels[seed_index]
+    obj = labels >= 0
+    if not obj.any():
+        return np.ones(len(seed_index), np.float32)
+    count = np.bincount(labels[obj])
+    pts = scene.points[obj].astype(np.float64)
+    centroid = np.stack([np.bincount(labels[obj], pts[:, k]) for k in range(3)], 1) / count[:, None]
+    offset = centroid[np.maximum(seg, 0)] - scene.points[seed_index]
+    up = scene.up if scene.up is not None else (None if scene.plane is None else scene.plane[:3])
+    if up is not None:
+        up = np.asarray(up, np.float64) / np.linalg.norm(up)
+        offset -= (offset @ up)[:, None] * up
+    d = np.where(seg >= 0, np.linalg.norm(offset, axis=1), 0.0)
+    return (1.0 / (1.0 + (d / scale) ** 2)).astype(np.float32)
+
+
 def _in_approach_cone(scene: SceneCloud, rep: Representation, max_angle: float) -> np.ndarray:
     """(M,) bool: the seed's approach lies within max_angle (rad) of straight down (world
     gravity when the camera pose is known) or, without a pose, of the camera's viewing ray:
@@ -658,4 +697,4 @@ def _empty(hand: Hand, rep: Representation) -> GraspArray:
     )
 
 
-__all__ = ["Planner", "PlanOptions", "PlanResult", "type_prior"]
+__all__ = ["Planner", "PlanOptions", "PlanResult", "centroid_weight", "type_prior"]

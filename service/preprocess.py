@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import open3d as o3d
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from multigrasp.errors import EmptyWorkspaceError, InvalidCloudError, InvalidParameterError
@@ -19,6 +21,8 @@ from multigrasp.errors import EmptyWorkspaceError, InvalidCloudError, InvalidPar
 MIN_POINTS = 10
 #: Largest voxel grid (cells) counted densely; 16M int64 counters = 128 MB at most.
 DENSE_VOXEL_LIMIT = 16_000_000
+#: Segments with fewer voxels than this are strays that join a neighbouring segment.
+MIN_SEGMENT = 8
 
 
 @dataclass
@@ -316,6 +320,33 @@ def object_points_mask(scene: SceneCloud, min_height: float = 0.004) -> np.ndarr
         return np.ones(len(scene.points), bool)
     h = scene.points @ scene.plane[:3].astype(np.float32) + np.float32(scene.plane[3])
     return (~scene.on_plane) & (h > min_height)
+
+
+def object_segments(scene: SceneCloud, link: float = 0.012) -> np.ndarray:
+    """(N,) int64 segment label of each voxel point: object points (``object_points_mask``)
+    closer than ``link`` (metres) are one segment; -1 off the objects.
+
+    A segment is an object, or a pile of touching objects: what a grasp on it lifts. Stray
+    voxels (segments under ``MIN_SEGMENT`` voxels: a rim seen edge-on, a point just above the
+    table) join the nearest larger segment within ``3 link``.
+    """
+    obj = np.flatnonzero(object_points_mask(scene))
+    labels = np.full(len(scene.points), -1, np.int64)
+    if len(obj) == 0:
+        return labels
+    pts = scene.points[obj]
+    tree = cKDTree(pts)
+    pairs = tree.query_pairs(link, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs), bool), (pairs[:, 0], pairs[:, 1])), (len(obj),) * 2)
+    seg = connected_components(graph, directed=False)[1]
+    stray = np.bincount(seg)[seg] < MIN_SEGMENT
+    if stray.any() and not stray.all():
+        big = np.flatnonzero(~stray)
+        dist, near = cKDTree(pts[big]).query(pts[stray], distance_upper_bound=3 * link)
+        found = np.isfinite(dist)
+        seg[np.flatnonzero(stray)[found]] = seg[big[near[found]]]
+    labels[obj] = seg
+    return labels
 
 
 def select_seeds(scene: SceneCloud, num_seeds: int, rng: np.random.Generator) -> np.ndarray:

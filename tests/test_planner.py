@@ -17,9 +17,12 @@ from multigrasp.errors import (
 )
 from multigrasp.service import collision
 from multigrasp.service.cli import main as cli_main
-from multigrasp.service.planner import Planner
+from multigrasp.service.planner import Planner, centroid_weight
+from multigrasp.service.preprocess import object_segments, preprocess, select_seeds
 from multigrasp.service.response import plan_response
-from multigrasp.sim.scenes import make_scene
+from multigrasp.sim.camera import SIM_STREAM, DepthCamera
+from multigrasp.sim.objects import SimObject
+from multigrasp.sim.scenes import Scene, _camera_pose, make_scene, make_table
 
 
 @pytest.fixture(scope="module")
@@ -122,6 +125,62 @@ def test_exploit_skips_cells_below_the_antipodal_floor(planner: Planner):
     assert (explore.antipodal_score < 1.0).any()
     with pytest.raises(InvalidParameterError, match="min_antipodal"):
         planner.plan(cloud.points, min_antipodal=1.5)
+
+
+def _placed(meshes: list[trimesh.Trimesh], xy: list[tuple[float, float]]):
+    """Meshes lying on the table at ``xy`` (m), seen from above; (scene, cloud)."""
+    objects, poses = [], []
+    for i, (mesh, (x, y)) in enumerate(zip(meshes, xy, strict=True)):
+        mesh = mesh.copy()
+        mesh.apply_translation(-mesh.center_mass)
+        objects.append(SimObject(mesh, f"obj{i}", "household", 0.2, 0.8, [mesh]))
+        pose = np.eye(4)
+        pose[:3, 3] = (x, y, -mesh.bounds[0, 2])
+        poses.append(pose)
+    camera = DepthCamera(pose=_camera_pose(np.random.default_rng(0), (0.6, 0.6), 0.1), **SIM_STREAM)
+    scene = Scene(objects, poses, make_table(), camera, 0)
+    return scene, scene.render(np.random.default_rng(0))
+
+
+def test_object_segments_split_separate_objects():
+    box = trimesh.creation.box(extents=(0.06, 0.05, 0.05))
+    _, cloud = _placed([box, box, box], [(-0.12, 0.0), (0.12, 0.0), (0.151, 0.09)])
+    scene = preprocess(cloud.points, camera_pose=cloud.camera_pose)
+    labels = object_segments(scene)
+    # each rendered object's voxels: the voxel of each raw point carries the truth label
+    truth = np.full(len(scene.points), -1)
+    truth[scene.raw_voxel] = cloud.labels
+    for k in range(3):
+        seg = labels[(truth == k) & (labels >= 0)]
+        assert len(seg) > 20 and np.bincount(seg).max() >= 0.9 * len(seg)  # one segment each
+    main = [np.bincount(labels[(truth == k) & (labels >= 0)]).argmax() for k in range(3)]
+    assert main[0] != main[1] and main[0] != main[2] and main[1] != main[2]
+    assert (labels[truth == -1] == -1).mean() > 0.99  # the table is not an object
+
+
+def test_centroid_weight_prefers_the_middle_of_a_long_object(planner: Planner):
+    pin = trimesh.creation.cylinder(radius=0.025, height=0.30, sections=40)
+    pin.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
+    world, cloud = _placed([pin], [(0.0, 0.0)])
+    scene = preprocess(cloud.points, camera_pose=cloud.camera_pose)
+    centre = np.linalg.inv(cloud.camera_pose) @ np.array([0.0, 0.0, 0.025, 1.0])
+    seeds = select_seeds(scene, 1024, np.random.default_rng(0))
+    labels = object_segments(scene)
+    seeds = seeds[labels[seeds] == np.bincount(labels[labels >= 0]).argmax()]  # on the pin
+    assert len(seeds) > 100
+    off = np.abs((cloud.camera_pose[:3, :3] @ (scene.points[seeds] - centre[:3]).T)[0])
+    w = centroid_weight(scene, seeds, 0.06)
+    assert w[off < 0.02].min() > 0.75 and w[off > 0.12].max() < 0.3
+    kw = dict(camera_pose=cloud.camera_pose, seed=0, top_k=5)
+    best = planner.plan(cloud.points, **kw).grasps
+    flat = planner.plan(cloud.points, centroid_scale=0.0, **kw).grasps
+
+    def along(g):
+        return np.abs((cloud.camera_pose[:3, :3] @ (g.translation - centre[:3]).T)[0])
+
+    assert along(best).max() < 0.05 and along(best).mean() < along(flat).mean()
+    with pytest.raises(InvalidParameterError, match="centroid_scale"):
+        planner.plan(cloud.points, centroid_scale=-1.0)
 
 
 def test_prior_is_declared_and_augment_runs(planner: Planner):
