@@ -139,7 +139,8 @@ def main() -> None:
             "same decision model behind a PointNet over the seed's raw neighbourhood (the paper's"
             " ablation), trained on the same trials; both-4500: the representation and that "
             "point embedding side by side; both-pooled: the same on the 4500 plus the on-policy "
-            "trials (`sim collect --policy model`, collected with the previous points model); "
+            "trials (`sim collect --policy model`, collected with the shipped points model and "
+            "the planner of commit 8efeab6, before the antipodal floor and the lever-arm weight); "
             '"(shipped)" marks the variant whose card '
             "matches `models/weights/inspire`. Success = executed trials that lift the object 0.2"
             " m and keep it through a 1 s shaken hold. Picks/h count simulated trial time plus "
