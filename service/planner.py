@@ -505,7 +505,8 @@ def centroid_weight(scene: SceneCloud, seed_index: np.ndarray, scale: float) -> 
         return np.ones(len(seed_index), np.float32)
     count = np.bincount(labels[obj])
     pts = scene.points[obj].astype(np.float64)
-    centroid = np.stack([np.bincount(labels[obj], pts[:, k]) for k in range(3)], 1) / count[:, None]
+    centroid = np.stack([np.bincount(labels[obj], pts[:, k]) for k in range(3)], 1)
+    centroid /= np.maximum(count, 1)[:, None]  # labels of strays that joined others are empty
     offset = centroid[np.maximum(seg, 0)] - scene.points[seed_index]
     up = scene.up if scene.up is not None else (None if scene.plane is None else scene.plane[:3])
     if up is not None:
