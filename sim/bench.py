@@ -48,7 +48,8 @@ def bench(
     Returns:
         A JSON-able dict: ``policy``, ``success_rate`` (successes / executed trials),
         ``trials``, ``successes``, ``per_category`` ({category: {trials, successes,
-        success_rate}}), ``picks_per_hour``, ``plan_ms_median``, and context: ``hand``,
+        success_rate}}), ``picks_per_hour``, ``plan_ms_median``, ``per_object`` ({name:
+        {instances, picked, trials, successes, success_rate}}), and context: ``hand``,
         ``ranking`` (the planner's ``models["ranking"]``: explore, decision-model or
         antipodal-prior), ``scenes``, ``seed``, ``objects``, ``objects_total``, ``picked``
         (objects lifted off), ``cleared_plates``, ``no_grasp`` (attempts without a grasp),
@@ -110,6 +111,7 @@ def summarise(
         "trials": len(done),
         "successes": int(succ),
         "per_category": dict(sorted(per.items())),
+        "per_object": _per_object(plates),
         "picks_per_hour": succ / (sim_s / 3600.0) if sim_s > 0 else 0.0,
         "plan_ms_median": float(np.median(plan)) if plan else 0.0,
         "hand": hand,
@@ -132,6 +134,29 @@ def summarise(
     }
 
 
+def _per_object(plates: list[Plate]) -> dict[str, dict]:
+    """{object name: {instances, picked, trials, successes, success_rate}}: builtin names are
+    ``<category>-<kind>``, a folder's are its file stems. Trials count by the aimed-at object."""
+    per: dict[str, dict] = {}
+
+    def row(name: str) -> dict:
+        return per.setdefault(name, {"instances": 0, "picked": 0, "trials": 0, "successes": 0})
+
+    for p in plates:
+        for name in p.names:
+            row(name)["instances"] += 1
+        for a in p.attempts:
+            if a.success:
+                row(p.names[a.held])["picked"] += 1
+            if a.executed:
+                c = row(a.target_name or "unknown")
+                c["trials"] += 1
+                c["successes"] += int(a.success)
+    for c in per.values():
+        c["success_rate"] = c["successes"] / c["trials"] if c["trials"] else 0.0
+    return dict(sorted(per.items()))
+
+
 def format_report(r: dict) -> str:
     """Human-readable summary of a ``bench`` dict."""
     lines = [
@@ -144,6 +169,13 @@ def format_report(r: dict) -> str:
     ]
     for name, c in r["per_category"].items():
         lines.append(f"{name:<14} {c['trials']:>6} {c['success_rate']:>8.1%}")
+    if r["objects"] != "builtin":  # a folder: which of its objects fail
+        lines.append(f"{'object':<24} {'on plates':>9} {'picked':>6} {'trials':>6} {'success':>8}")
+        for name, c in r["per_object"].items():
+            lines.append(
+                f"{name:<24} {c['instances']:>9} {c['picked']:>6} {c['trials']:>6} "
+                f"{c['success_rate']:>8.1%}"
+            )
     lines += [
         f"outcomes: {', '.join(f'{k} {v}' for k, v in r['reasons'].items())}",
         f"picks/hour {r['picks_per_hour']:.0f} (simulated trial time + {r['gap_s']} s per "

@@ -138,6 +138,27 @@ def test_bench_json_has_the_documented_keys(tmp_path):
     assert 0.0 <= r["success_rate"] <= 1.0 and r["trials"] >= 1
     assert sum(c["trials"] for c in r["per_category"].values()) == r["trials"]
     assert r["picks_per_hour"] >= 0 and r["plan_ms_median"] > 0
+    per = r["per_object"].values()
+    assert sum(c["trials"] for c in per) == r["trials"]
+    assert sum(c["picked"] for c in per) == r["picked"]
+    assert sum(c["instances"] for c in per) == r["objects_total"]
+
+
+def test_bench_on_a_folder_reports_each_object(tmp_path, capsys):
+    import trimesh
+
+    folder = tmp_path / "meshes"
+    folder.mkdir()
+    trimesh.creation.box(extents=(0.05, 0.04, 0.06)).export(folder / "carton.obj")
+    trimesh.creation.cylinder(radius=0.03, height=0.1).export(folder / "tin.obj")
+    out = tmp_path / "bench.json"
+    args = ["sim", "bench", "--policy", "explore", "--objects", str(folder), "--scenes", "2"]
+    assert main([*args, "--workers", "1", "--seed", str(SEED), "--json", str(out)]) == 0
+    r = json.loads(out.read_text())
+    assert set(r["per_object"]) <= {"carton", "tin", "unknown"} and r["objects_total"] >= 2
+    assert sum(c["instances"] for c in r["per_object"].values()) == r["objects_total"]
+    report = capsys.readouterr().out
+    assert "on plates" in report and ("carton" in report or "tin" in report)
 
 
 def test_same_seed_same_outcomes():
