@@ -95,13 +95,7 @@ def summarise(
     atts = [a for p in plates for a in p.attempts]
     done = [a for a in atts if a.executed]
     succ = sum(a.success for a in done)
-    per: dict[str, dict] = {}
-    for a in done:
-        c = per.setdefault(a.target_category or "unknown", {"trials": 0, "successes": 0})
-        c["trials"] += 1
-        c["successes"] += int(a.success)
-    for c in per.values():
-        c["success_rate"] = c["successes"] / c["trials"]
+    per = _tally(done, lambda a: a.target_category)
     sim_s = sum(a.sim_time for a in done) + GAP_S * len(done)
     rankings = sorted({p.ranking for p in plates if p.ranking})
     plan = [a.plan_ms for a in atts]
@@ -110,7 +104,7 @@ def summarise(
         "success_rate": succ / len(done) if done else 0.0,
         "trials": len(done),
         "successes": int(succ),
-        "per_category": dict(sorted(per.items())),
+        "per_category": per,
         "per_object": _per_object(plates),
         "picks_per_hour": succ / (sim_s / 3600.0) if sim_s > 0 else 0.0,
         "plan_ms_median": float(np.median(plan)) if plan else 0.0,
@@ -134,27 +128,30 @@ def summarise(
     }
 
 
+def _tally(done: list, key) -> dict[str, dict]:
+    """{key(attempt) or "unknown": {trials, successes, success_rate}} over executed attempts."""
+    per: dict[str, dict] = {}
+    for a in done:
+        c = per.setdefault(key(a) or "unknown", {"trials": 0, "successes": 0})
+        c["trials"] += 1
+        c["successes"] += int(a.success)
+    for c in per.values():
+        c["success_rate"] = c["successes"] / c["trials"]
+    return dict(sorted(per.items()))
+
+
 def _per_object(plates: list[Plate]) -> dict[str, dict]:
     """{object name: {instances, picked, trials, successes, success_rate}}: builtin names are
     ``<category>-<kind>``, a folder's are its file stems. Trials count by the aimed-at object."""
-    per: dict[str, dict] = {}
-
-    def row(name: str) -> dict:
-        return per.setdefault(name, {"instances": 0, "picked": 0, "trials": 0, "successes": 0})
-
-    for p in plates:
-        for name in p.names:
-            row(name)["instances"] += 1
-        for a in p.attempts:
-            if a.success:
-                row(p.names[a.held])["picked"] += 1
-            if a.executed:
-                c = row(a.target_name or "unknown")
-                c["trials"] += 1
-                c["successes"] += int(a.success)
-    for c in per.values():
-        c["success_rate"] = c["successes"] / c["trials"] if c["trials"] else 0.0
-    return dict(sorted(per.items()))
+    done = [a for p in plates for a in p.attempts if a.executed]
+    tried = _tally(done, lambda a: a.target_name)
+    names = Counter(n for p in plates for n in p.names)
+    picked = Counter(p.names[a.held] for p in plates for a in p.attempts if a.success)
+    never = {"trials": 0, "successes": 0, "success_rate": 0.0}
+    return {
+        n: {"instances": names[n], "picked": picked[n], **tried.get(n, never)}
+        for n in sorted(names.keys() | tried.keys())
+    }
 
 
 def format_report(r: dict) -> str:
