@@ -881,6 +881,20 @@ components:
           minimum: 0.0
           title: Approach Distance
           type: number
+        min_antipodal:
+          default: 0.3
+          description: 'exploit: lowest antipodal score ranked'
+          maximum: 1.0
+          minimum: 0.0
+          title: Min Antipodal
+          type: number
+        centroid_scale:
+          default: 0.06
+          description: 'exploit: lever-arm weight scale (m), 1/(1+(d/scale)^2); 0 turns it off'
+          maximum: 1.0
+          minimum: 0.0
+          title: Centroid Scale
+          type: number
       title: PlanOptionsIn
       type: object
     PlanRequest:
@@ -1014,6 +1028,20 @@ components:
           maximum: 0.3
           minimum: 0.0
           title: Approach Distance
+          type: number
+        min_antipodal:
+          default: 0.3
+          description: 'exploit: lowest antipodal score ranked'
+          maximum: 1.0
+          minimum: 0.0
+          title: Min Antipodal
+          type: number
+        centroid_scale:
+          default: 0.06
+          description: 'exploit: lever-arm weight scale (m), 1/(1+(d/scale)^2); 0 turns it off'
+          maximum: 1.0
+          minimum: 0.0
+          title: Centroid Scale
           type: number
         cloud:
           $ref: '#/components/schemas/CloudIn'

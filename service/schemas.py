@@ -13,6 +13,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from multigrasp.service.planner import CENTROID_SCALE, MIN_ANTIPODAL
+
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 Vec4 = Annotated[list[float], Field(min_length=4, max_length=4)]
 Row4 = Annotated[list[float], Field(min_length=4, max_length=4)]
@@ -79,6 +81,15 @@ class PlanOptionsIn(_Request):
     workspace: WorkspaceIn | None = None
     num_seeds: int = Field(1024, ge=16, le=4096, description="grasp points sampled")
     approach_distance: float = Field(0.10, ge=0.0, le=0.3, description="pre-grasp stand-off (m)")
+    min_antipodal: float = Field(
+        MIN_ANTIPODAL, ge=0.0, le=1.0, description="exploit: lowest antipodal score ranked"
+    )
+    centroid_scale: float = Field(
+        CENTROID_SCALE,
+        ge=0.0,
+        le=1.0,
+        description="exploit: lever-arm weight scale (m), 1/(1+(d/scale)^2); 0 turns it off",
+    )
 
     def planner_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of ``Planner.plan`` (every option, workspace as a dict)."""

@@ -120,6 +120,17 @@ def test_response_is_the_cli_json(client, cloud, tmp_path, capsys):
     assert comparable(r.json()) == comparable(cli)
 
 
+def test_ranking_options_reach_the_planner(client, cloud):
+    """min_antipodal and centroid_scale are request options: the floor holds for every grasp."""
+    body = {"cloud": {"points_b64": b64(cloud)}, **FAST, "top_k": 20, "seed": 0}
+    r = client.post("/v1/grasps", json={**body, "min_antipodal": 0.6, "centroid_scale": 0.0})
+    assert r.status_code == 200
+    grasps = r.json()["grasps"]
+    assert grasps and all(g["antipodal_score"] >= 0.6 for g in grasps)
+    low = client.post("/v1/grasps", json={**body, "min_antipodal": 0.0}).json()["grasps"]
+    assert min(g["antipodal_score"] for g in low) < 0.6  # without the floor: lower ones too
+
+
 def test_response_matches_the_schema(client, cloud):
     r = client.post(
         "/v1/grasps",
@@ -306,6 +317,8 @@ BAD = [
     ("zero-top-k", "/v1/grasps", ("json", {"cloud": GOOD_CLOUD, "top_k": 0}), 422, None),
     ("negative-seed", "/v1/grasps", ("json", {"cloud": GOOD_CLOUD, "seed": -1}), 422, None),
     ("bad-mode", "/v1/grasps", ("json", {"cloud": GOOD_CLOUD, "mode": "yolo"}), 422, None),
+    ("floor>1", "/v1/grasps", ("json", {"cloud": GOOD_CLOUD, "min_antipodal": 1.5}), 422, None),
+    ("lever<0", "/v1/grasps", ("json", {"cloud": GOOD_CLOUD, "centroid_scale": -0.1}), 422, None),
     ("unknown-field", "/v1/grasps", ("json", {"cloud": GOOD_CLOUD, "topk": 3}), 422, None),
     (
         "unknown-hand",
