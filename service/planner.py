@@ -503,10 +503,9 @@ def centroid_weight(scene: SceneCloud, seed_index: np.ndarray, scale: float) -> 
     obj = labels >= 0
     if not obj.any():
         return np.ones(len(seed_index), np.float32)
-    count = np.bincount(labels[obj])
-    pts = scene.points[obj].astype(np.float64)
-    centroid = np.stack([np.bincount(labels[obj], pts[:, k]) for k in range(3)], 1)
-    centroid /= np.maximum(count, 1)[:, None]  # labels of strays that joined others are empty
+    lab, pts = labels[obj], scene.points[obj].astype(np.float64)
+    centroid = np.stack([np.bincount(lab, pts[:, k]) for k in range(3)], 1)
+    centroid /= np.maximum(np.bincount(lab), 1)[:, None]  # strays that joined others: empty
     offset = centroid[np.maximum(seg, 0)] - scene.points[seed_index]
     up = scene.up if scene.up is not None else (None if scene.plane is None else scene.plane[:3])
     if up is not None:
@@ -539,7 +538,7 @@ def _cell_scores(
     seed_ok: np.ndarray,
     table: FeasibilityTable,
     raw_points: np.ndarray,
-    min_antipodal: float = MIN_ANTIPODAL,
+    min_antipodal: float,
 ) -> np.ndarray:
     """(M,A,D,C) ranking score per cell; 0 where the parallel grasp is infeasible, the hand
     cannot pre-shape that type at that width and depth, or the seed's approach is outside the

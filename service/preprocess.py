@@ -335,8 +335,7 @@ def object_segments(scene: SceneCloud, link: float = 0.012) -> np.ndarray:
     if len(obj) == 0:
         return labels
     pts = scene.points[obj]
-    tree = cKDTree(pts)
-    pairs = tree.query_pairs(link, output_type="ndarray")
+    pairs = cKDTree(pts).query_pairs(link, output_type="ndarray")
     graph = coo_matrix((np.ones(len(pairs), bool), (pairs[:, 0], pairs[:, 1])), (len(obj),) * 2)
     seg = connected_components(graph, directed=False)[1]
     stray = np.bincount(seg)[seg] < MIN_SEGMENT
