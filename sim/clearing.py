@@ -502,23 +502,17 @@ class PlateRunner:
             from concurrent.futures import ProcessPoolExecutor
 
             # One thread per worker: the workers already fill the cores, and BLAS/OpenMP
-            # thread pools on top only oversubscribe them. Spawned children read these at start.
-            saved = {k: os.environ.get(k) for k in _THREAD_VARS}
+            # thread pools on top only oversubscribe them (an idle OpenBLAS server thread
+            # spins on the other core). Spawned children read these at start, and the
+            # executor spawns them on demand, so the limits hold until ``__exit__``.
+            self._saved_env = {k: os.environ.get(k) for k in _THREAD_VARS}
             os.environ.update(dict.fromkeys(_THREAD_VARS, "1"))
-            try:
-                self._pool = ProcessPoolExecutor(
-                    self.workers,
-                    mp_context=mp.get_context("spawn"),
-                    initializer=_init_worker,
-                    initargs=(self.policy, self.objects),
-                )
-                self._pool.submit(int).result()  # start the workers while the variables hold
-            finally:
-                for k, v in saved.items():
-                    if v is None:
-                        os.environ.pop(k, None)
-                    else:
-                        os.environ[k] = v
+            self._pool = ProcessPoolExecutor(
+                self.workers,
+                mp_context=mp.get_context("spawn"),
+                initializer=_init_worker,
+                initargs=(self.policy, self.objects),
+            )
         elif (_WORKER.get("policy"), _WORKER.get("source")) != (self.policy, self.objects):
             _init_worker(self.policy, self.objects)
         return self
@@ -527,6 +521,11 @@ class PlateRunner:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+            for k, v in self._saved_env.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
 
     def submit(self, index: int):
         """A future-like with ``result() -> Plate`` for plate ``index``."""

@@ -37,7 +37,7 @@ from __future__ import annotations
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from multigrasp.models.features import pack_neighbourhood
@@ -65,6 +65,9 @@ class CollectStats:
             stored). Should be 0; the planner is not always bit-reproducible (see module doc).
         plates_cleared: plates cleared by this call; plates_skipped: complete plates skipped.
         wall_s: wall-clock seconds; trials_per_s: cleared trials (written or re-cleared) / s.
+        stage_s: worker seconds of the plates this call cleared, by stage: ``render``, ``plan``
+            (every attempt's), ``trial`` (the executed grasps' physics), ``other`` (scene
+            generation, the MuJoCo model, settling between attempts).
     """
 
     trials: int = 0
@@ -76,6 +79,18 @@ class CollectStats:
     plates_cleared: int = 0
     plates_skipped: int = 0
     wall_s: float = 0.0
+    stage_s: dict[str, float] = field(
+        default_factory=lambda: dict.fromkeys(("render", "plan", "trial", "other"), 0.0)
+    )
+
+    def add_plate(self, plate: Plate) -> None:
+        """Count a cleared plate's worker time into ``stage_s``."""
+        render = sum(a.render_ms for a in plate.attempts) / 1e3
+        plan = sum(a.plan_ms for a in plate.attempts) / 1e3
+        trial = sum(a.trial_wall_s for a in plate.attempts if a.executed)
+        other = plate.wall_s - render - plan - trial
+        for k, v in zip(self.stage_s, (render, plan, trial, other), strict=True):
+            self.stage_s[k] += v
 
     @property
     def trials_per_s(self) -> float:
@@ -230,6 +245,7 @@ def collect(
                 continue
             plate: Plate = job.result()
             stats.plates_cleared += 1
+            stats.add_plate(plate)
             done = [a for a in plate.attempts if a.executed]
             empty_run = 0 if done else empty_run + 1
             if empty_run >= MAX_EMPTY_PLATES:

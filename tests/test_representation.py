@@ -221,6 +221,24 @@ def test_many_seeds_deterministic(model):
     np.testing.assert_allclose(np.linalg.norm(first.views, axis=1), 1.0, atol=1e-5)
 
 
+def test_chunks_blocks_and_threads_do_not_change_the_result(model):
+    # chunk_size, block_size and num_threads only trade cache use and parallelism.
+    box = trimesh.creation.box((0.05, 0.08, 0.06))
+    pts, nrm = surface(box, 6000)
+    keep = nrm[:, 2] > -0.5
+    pts, nrm = pts[keep], nrm[keep]
+    seeds = np.arange(0, len(pts), 11)
+    ref = model.represent(pts, nrm, seeds)
+    for chunk, block, threads in ((1, 1, 1), (7, 50, 2), (64, 64, 1), (16, 1024, 2)):
+        other = AnalyticRepresentation(chunk_size=chunk, block_size=block, num_threads=threads)
+        rep = other.represent(pts, nrm, seeds)
+        np.testing.assert_array_equal(rep.scores, ref.scores)
+        np.testing.assert_array_equal(rep.widths, ref.widths)
+        np.testing.assert_array_equal(rep.views, ref.views)
+    with pytest.raises(ValueError, match="chunk_size"):
+        AnalyticRepresentation(chunk_size=32, block_size=16)
+
+
 def test_empty_seed_list(model):
     rep = model.represent(np.zeros((4, 3)), np.tile(TOP, (4, 1)), np.zeros(0, np.int64))
     assert rep.scores.shape == (0, NUM_ANGLES, len(DEPTHS))

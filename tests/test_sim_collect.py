@@ -9,6 +9,7 @@ a few seconds.
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -16,7 +17,14 @@ import pytest
 from multigrasp.hands.hand import get_hand
 from multigrasp.models.features import NEIGHBOURS, unpack_neighbourhood
 from multigrasp.service.cli import main
-from multigrasp.sim.clearing import ObjectSource, make_plate, plate_seed
+from multigrasp.sim.clearing import (
+    _THREAD_VARS,
+    POLICIES,
+    ObjectSource,
+    PlateRunner,
+    make_plate,
+    plate_seed,
+)
 from multigrasp.sim.collect import collect, trial_id
 from multigrasp.trials import TrialStore
 
@@ -89,6 +97,14 @@ def test_collect_writes_trials_with_shapes_and_fields(full):
         assert np.abs(local[0]).max() < 0.1  # nearest first: the seed's own voxel
 
 
+def test_collect_accounts_worker_time_by_stage(full):
+    _, stats = full
+    assert set(stats.stage_s) == {"render", "plan", "trial", "other"}
+    assert all(v > 0 for v in stats.stage_s.values())
+    # one in-process worker: its plates' time is within the call's wall clock
+    assert sum(stats.stage_s.values()) <= stats.wall_s
+
+
 def test_second_run_writes_nothing(full):
     db, _ = full
     before = _rows(db)
@@ -123,6 +139,17 @@ def test_two_workers_write_the_same_trials(full, tmp_path):
     stats = collect(str(db), N, seed=SEED, workers=2, progress=False)
     assert stats.written == N
     assert _rows(db) == _rows(full[0])
+
+
+def test_worker_thread_limits_hold_while_the_runner_is_open(monkeypatch):
+    # The executor spawns workers on demand, any time a plate is submitted: a worker spawned
+    # after the limits were lifted ran multi-threaded BLAS whose spinning server stole the
+    # other worker's core.
+    monkeypatch.setenv("OMP_NUM_THREADS", "7")
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    with PlateRunner(SEED, POLICIES["explore"], ObjectSource(), workers=2):
+        assert all(os.environ[k] == "1" for k in _THREAD_VARS)
+    assert os.environ["OMP_NUM_THREADS"] == "7" and "OPENBLAS_NUM_THREADS" not in os.environ
 
 
 def test_bench_json_has_the_documented_keys(tmp_path):

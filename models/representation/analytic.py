@@ -136,7 +136,10 @@ class AnalyticRepresentation:
         neighbour_voxel: voxel (metres) of the subsample the neighbourhoods are drawn from;
             None uses every input point (and the caller's tree).
         max_neighbours: K neighbours per seed (the seed included), at most 1024.
-        chunk_size: seeds per dense block (bounds memory: ~chunk·V·A·K·12 bytes).
+        chunk_size: seeds per dense chunk (~chunk·V·A·K·12 bytes of temporaries: the default
+            keeps them in a core's L2 cache, which matters when other processes share the
+            memory bus).
+        block_size: seeds per per-cell pass (and per thread task), at least chunk_size.
         num_threads: torch intra-op threads during ``represent``; None keeps torch's setting.
     """
 
@@ -157,7 +160,8 @@ class AnalyticRepresentation:
         unknown_mu: float = 0.5,
         neighbour_voxel: float | None = 0.008,
         max_neighbours: int = 160,
-        chunk_size: int = 64,
+        chunk_size: int = 16,
+        block_size: int = 128,
         num_threads: int | None = None,
     ):
         depths = np.asarray(depths, dtype=np.float32).reshape(-1)
@@ -165,6 +169,8 @@ class AnalyticRepresentation:
             raise ValueError("need num_angles >= 2 and strictly increasing depths")
         if not 8 <= max_neighbours <= 1024:
             raise ValueError("max_neighbours must be in [8, 1024]")
+        if not 1 <= chunk_size <= block_size:
+            raise ValueError("need 1 <= chunk_size <= block_size")
         if x_min >= depths[0]:
             raise ValueError("x_min must lie before the first depth")
         self.num_angles = int(num_angles)
@@ -181,6 +187,7 @@ class AnalyticRepresentation:
         self.neighbour_voxel = neighbour_voxel
         self.max_neighbours = int(max_neighbours)
         self.chunk_size = int(chunk_size)
+        self.block_size = int(block_size)
         self.num_threads = num_threads
         self.angles = grasp_angles(self.num_angles)
         # Half-width of the slab that still fits: any point beyond it makes the cell too wide.
@@ -311,28 +318,32 @@ class AnalyticRepresentation:
             widths[lo:hi] = w[rows, best]
             best_view[lo:hi] = best
 
-        chunks = [(lo, min(lo + self.chunk_size, m)) for lo in range(0, m, self.chunk_size)]
-        workers = min(threads, len(chunks))
-        # The per-cell stage is cheap per element but many small steps: few large blocks.
-        step = -(-m // workers)
-        halves = [(lo, min(lo + step, m)) for lo in range(0, m, step)]
+        # Seeds go in blocks: the dense stage per cache-sized chunk, then the per-cell stage
+        # (cheap per element but many small steps) once per block while the block's buffers
+        # are still in cache. Blocks are independent, so the thread count never changes a result.
+        blocks = [(lo, min(lo + self.block_size, m)) for lo in range(0, m, self.block_size)]
+
+        def block(lo: int, hi: int) -> None:
+            for c in range(lo, hi, self.chunk_size):
+                dense(c, min(c + self.chunk_size, hi))
+            finish(lo, hi)
+
+        workers = min(threads, len(blocks))
         previous_threads = torch.get_num_threads()
         # Blocks run on a pool of single-threaded workers: every step (numpy's included) then
         # uses all cores, and a core taken by another process slows one worker rather than
         # stalling an OpenMP barrier.
         torch.set_num_threads(1 if workers > 1 else threads)
         try:
-            with torch.inference_mode():
-                if workers > 1:
-                    with ThreadPoolExecutor(
-                        workers, initializer=torch.set_num_threads, initargs=(1,)
-                    ) as pool:
-                        list(pool.map(lambda b: _inference(dense, *b), chunks))
-                        list(pool.map(lambda b: _inference(finish, *b), halves))
-                else:
-                    for lo, hi in chunks:
-                        dense(lo, hi)
-                    finish(0, m)
+            if workers > 1:
+                with ThreadPoolExecutor(
+                    workers, initializer=torch.set_num_threads, initargs=(1,)
+                ) as pool:
+                    list(pool.map(lambda b: _inference(block, *b), blocks))
+            else:
+                with torch.inference_mode():
+                    for b in blocks:
+                        block(*b)
         finally:
             torch.set_num_threads(previous_threads)
 
