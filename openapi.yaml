@@ -895,6 +895,16 @@ components:
           minimum: 0.0
           title: Centroid Scale
           type: number
+        min_score:
+          anyOf:
+          - maximum: 1.0
+            minimum: 0.0
+            type: number
+          - type: 'null'
+          default: null
+          description: 'exploit: lowest ranking score returned, so no grasp may come back; default 0.5
+            with a decision model (below it the model predicts a failure), 0 with the antipodal prior'
+          title: Min Score
       title: PlanOptionsIn
       type: object
     PlanRequest:
@@ -1043,6 +1053,16 @@ components:
           minimum: 0.0
           title: Centroid Scale
           type: number
+        min_score:
+          anyOf:
+          - maximum: 1.0
+            minimum: 0.0
+            type: number
+          - type: 'null'
+          default: null
+          description: 'exploit: lowest ranking score returned, so no grasp may come back; default 0.5
+            with a decision model (below it the model predicts a failure), 0 with the antipodal prior'
+          title: Min Score
         cloud:
           $ref: '#/components/schemas/CloudIn'
       required:

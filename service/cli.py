@@ -134,6 +134,13 @@ def _add_sim_commands(sub) -> None:
     ben.add_argument(
         "--categories", nargs="+", default=None, help="builtin categories only, e.g. adversarial"
     )
+    ben.add_argument(
+        "--min-score",
+        type=float,
+        default=None,
+        help="execute only grasps scoring at least this (default: the planner's, 0.5 with a "
+        "decision model, 0 with the antipodal prior; 0: always the best)",
+    )
     ben.add_argument("--json", default=None, metavar="OUT", help="also write the summary here")
     ben.set_defaults(func=_cmd_sim_bench)
 
@@ -177,6 +184,9 @@ def _cmd_sim_bench(args) -> int:
     except ValueError as exc:
         print(f"multigrasp: error: {exc}", file=sys.stderr)
         return 2
+    if args.min_score is not None and not 0.0 <= args.min_score <= 1.0:
+        print("multigrasp: error: --min-score must be in [0, 1]", file=sys.stderr)
+        return 2
     if args.weights is not None and not Path(args.weights).is_dir():
         print(f"multigrasp: error: --weights {args.weights} is not a directory", file=sys.stderr)
         return 2
@@ -184,6 +194,7 @@ def _cmd_sim_bench(args) -> int:
     r = bench(
         args.policy, scenes=args.scenes, seed=args.seed, objects=args.objects,
         workers=args.workers, weights=args.weights, categories=args.categories,
+        min_score=args.min_score,
     )  # fmt: skip
     print(format_report(r))
     if args.json:

@@ -55,6 +55,13 @@ MIN_ANTIPODAL = 0.3
 #: the decision model's most common failure in the simulator (its input is a local
 #: neighbourhood: it cannot see where the object's centre is). 0 turns the weight off.
 CENTROID_SCALE = 0.06
+#: Exploit mode with a decision model returns only grasps whose ranking score (the model's
+#: success probability times the lever-arm weight) reaches this by default: below it the model
+#: predicts a failure, and trying one costs the cell more time than stopping, pushing or asking
+#: for help. In the simulator it raised success per trial by 3.5-4.8 points for 1-3 % fewer
+#: picks and more picks per hour (README). A request's ``min_score`` overrides it, for either
+#: ranking; the antipodal prior's scores are not probabilities and are not cut by default.
+MIN_SCORE = 0.5
 
 
 @dataclass
@@ -78,6 +85,7 @@ class PlanOptions:
     candidates_per_seed: int = 1
     min_antipodal: float = MIN_ANTIPODAL
     centroid_scale: float = CENTROID_SCALE
+    min_score: float | None = None  # None: MIN_SCORE with a decision model, else 0
 
     def validate(self) -> None:
         checks = [
@@ -94,6 +102,10 @@ class PlanOptions:
             (self.mode in ("exploit", "explore"), "mode must be 'exploit' or 'explore'"),
             (0.0 <= self.min_antipodal <= 1.0, "min_antipodal must be in [0, 1]"),
             (0.0 <= self.centroid_scale <= 1.0, "centroid_scale must be 0..1 m"),
+            (
+                self.min_score is None or 0.0 <= self.min_score <= 1.0,
+                "min_score must be in [0, 1]",
+            ),
         ]
         for ok, msg in checks:
             if not ok:
@@ -240,6 +252,10 @@ class Planner:
         if opts.mode == "exploit" and opts.centroid_scale > 0:
             weight = centroid_weight(scene, parts[0].rep.seed_index, opts.centroid_scale)
             scores = [s * weight[:, None, None, None] for s in scores]  # parts share the seeds
+        tau = _min_score(opts, decision)
+        if tau > 0:
+            # zeroed cells are never candidates, in either collision pass
+            scores = [np.where(s >= tau, s, 0.0).astype(np.float32) for s in scores]
         cells = [
             _top_cells(s, opts.max_candidates, i, opts.candidates_per_seed)
             for i, s in enumerate(scores)
@@ -341,6 +357,15 @@ class Planner:
 
 #: Survivors of the final-pose check whose corridors are checked at once.
 _CHUNK = 32
+
+
+def _min_score(opts: PlanOptions, decision) -> float:
+    """The exploit-mode score threshold in force (0 in explore mode)."""
+    if opts.mode != "exploit":
+        return 0.0
+    if opts.min_score is not None:
+        return float(opts.min_score)
+    return MIN_SCORE if decision is not None else 0.0
 
 
 def _best(grasps: GraspArray, opts: PlanOptions) -> GraspArray:

@@ -13,7 +13,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from multigrasp.service.planner import CENTROID_SCALE, MIN_ANTIPODAL
+from multigrasp.service.planner import CENTROID_SCALE, MIN_ANTIPODAL, MIN_SCORE
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 Vec4 = Annotated[list[float], Field(min_length=4, max_length=4)]
@@ -89,6 +89,16 @@ class PlanOptionsIn(_Request):
         ge=0.0,
         le=1.0,
         description="exploit: lever-arm weight scale (m), 1/(1+(d/scale)^2); 0 turns it off",
+    )
+    min_score: float | None = Field(
+        None,
+        ge=0.0,
+        le=1.0,
+        description=(
+            f"exploit: lowest ranking score returned, so no grasp may come back; default "
+            f"{MIN_SCORE} with a decision model (below it the model predicts a failure), 0 "
+            "with the antipodal prior"
+        ),
     )
 
     def planner_kwargs(self) -> dict[str, Any]:

@@ -39,11 +39,15 @@ def bench(
     progress: bool = False,
     weights: str | None = None,
     categories: tuple[str, ...] | None = None,
+    min_score: float | None = None,
 ) -> dict:
     """Clear plates ``0..scenes-1`` of run ``seed`` with ``policy`` and summarise.
 
     ``weights``: a checkpoint root for the model policy's decision model (``<weights>/<hand>``;
-    default the shipped one); ``categories``: builtin categories to draw objects from.
+    default the shipped one); ``categories``: builtin categories to draw objects from;
+    ``min_score``: the planner's exploit-mode score threshold (None: its default; an attempt
+    whose plan returns no grasp executes nothing and counts towards the plate's failures in a
+    row).
 
     Returns:
         A JSON-able dict: ``policy``, ``success_rate`` (successes / executed trials),
@@ -59,6 +63,8 @@ def bench(
     pol = POLICIES[policy]
     if weights is not None:
         pol = replace(pol, weights=str(weights))
+    if min_score is not None:
+        pol = replace(pol, min_score=float(min_score))
     src = ObjectSource(objects, tuple(categories) if categories else None)
     plates: list[Plate] = []
     t0 = time.perf_counter()
@@ -79,6 +85,7 @@ def bench(
     wall = time.perf_counter() - t0
     summary = summarise(plates, policy, pol.hand, seed, src, wall, runner.workers)
     summary["weights"] = pol.weights
+    summary["min_score"] = pol.min_score
     return summary
 
 

@@ -75,17 +75,22 @@ class Policy:
     ``sample_top``: execute one of the planner's ``sample_top`` best collision-free grasps, drawn
     uniformly (seeded per attempt), instead of the best. With the decision model ranking, that
     is on-policy data collection: the trials land where the model is confident, which is where
-    its confident mistakes are (the exploration policy's random types rarely go there)."""
+    its confident mistakes are (the exploration policy's random types rarely go there).
+
+    ``min_score``: the planner's exploit-mode ``min_score`` (None: the planner's default)."""
 
     name: str
     hand: str
     mode: str
     weights: str | None = None
     sample_top: int = 1
+    min_score: float | None = None
 
     def __post_init__(self) -> None:
         if self.sample_top < 1:
             raise ValueError("sample_top must be >= 1")
+        if self.min_score is not None and not 0.0 <= self.min_score <= 1.0:
+            raise ValueError("min_score must be in [0, 1]")
 
 
 POLICIES: dict[str, Policy] = {
@@ -365,6 +370,7 @@ def _attempt(
         seed=_sub_seed(scene_seed, k, 2),
         top_k=policy.sample_top,
         num_seeds=PLAN_SEEDS,
+        min_score=policy.min_score,
     )
     t2 = time.perf_counter()
     plate.ranking = result.models["ranking"] or ""

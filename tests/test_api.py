@@ -129,6 +129,11 @@ def test_ranking_options_reach_the_planner(client, cloud):
     assert grasps and all(g["antipodal_score"] >= 0.6 for g in grasps)
     low = client.post("/v1/grasps", json={**body, "min_antipodal": 0.0}).json()["grasps"]
     assert min(g["antipodal_score"] for g in low) < 0.6  # without the floor: lower ones too
+    tau = sorted(g["score"] for g in low)[len(low) // 2]
+    sure = client.post("/v1/grasps", json={**body, "min_antipodal": 0.0, "min_score": tau})
+    assert sure.status_code == 200
+    assert 0 < len(sure.json()["grasps"]) < len(low)
+    assert all(g["score"] >= tau for g in sure.json()["grasps"])
 
 
 def test_response_matches_the_schema(client, cloud):
@@ -319,6 +324,7 @@ BAD = [
     ("bad-mode", "/v1/grasps", ("json", {"cloud": GOOD_CLOUD, "mode": "yolo"}), 422, None),
     ("floor>1", "/v1/grasps", ("json", {"cloud": GOOD_CLOUD, "min_antipodal": 1.5}), 422, None),
     ("lever<0", "/v1/grasps", ("json", {"cloud": GOOD_CLOUD, "centroid_scale": -0.1}), 422, None),
+    ("min-score>1", "/v1/grasps", ("json", {"cloud": GOOD_CLOUD, "min_score": 1.1}), 422, None),
     ("unknown-field", "/v1/grasps", ("json", {"cloud": GOOD_CLOUD, "topk": 3}), 422, None),
     (
         "unknown-hand",

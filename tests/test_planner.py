@@ -17,7 +17,7 @@ from multigrasp.errors import (
 )
 from multigrasp.service import collision
 from multigrasp.service.cli import main as cli_main
-from multigrasp.service.planner import Planner, centroid_weight
+from multigrasp.service.planner import MIN_SCORE, Planner, centroid_weight
 from multigrasp.service.preprocess import object_segments, preprocess, select_seeds
 from multigrasp.service.response import plan_response
 from multigrasp.sim.camera import SIM_STREAM, DepthCamera
@@ -125,6 +125,30 @@ def test_exploit_skips_cells_below_the_antipodal_floor(planner: Planner):
     assert (explore.antipodal_score < 1.0).any()
     with pytest.raises(InvalidParameterError, match="min_antipodal"):
         planner.plan(cloud.points, min_antipodal=1.5)
+
+
+def test_exploit_returns_only_grasps_at_or_above_min_score(planner: Planner):
+    """min_score drops low-scoring grasps in exploit mode (possibly all of them); by default
+    it is MIN_SCORE under the decision model and off under the antipodal prior; explore ignores
+    it; the grasps that pass are the unfiltered plan's best ones."""
+    _, cloud = _scene(9, 6)
+    kw = dict(seed=2, top_k=100, max_candidates=2000, candidates_per_seed=20)
+    every = planner.plan(cloud.points, min_score=0.0, **kw)
+    assert every.models["ranking"] == "decision-model"
+    assert every.grasps.score.min() < MIN_SCORE  # the scene has grasps the default drops
+    default = planner.plan(cloud.points, **kw).grasps
+    assert 0 < len(default) and (default.score >= MIN_SCORE).all()
+    tau = float(np.median(every.grasps.score))
+    kept = planner.plan(cloud.points, min_score=tau, **kw).grasps
+    assert 0 < len(kept) < len(every.grasps) and (kept.score >= tau).all()
+    np.testing.assert_allclose(kept.score[0], every.grasps.score[0])  # the best is unchanged
+    assert len(planner.plan(cloud.points, min_score=1.0, **kw).grasps) == 0
+    assert len(planner.plan(cloud.points, mode="explore", min_score=1.0, **kw).grasps) > 0
+    prior = planner.plan(cloud.points, hand="parallel_jaw", **kw)
+    assert prior.models["ranking"] == "antipodal-prior"
+    assert prior.grasps.score.min() < MIN_SCORE  # not cut by default
+    with pytest.raises(InvalidParameterError, match="min_score"):
+        planner.plan(cloud.points, min_score=-0.1)
 
 
 def _placed(meshes: list[trimesh.Trimesh], xy: list[tuple[float, float]]):
