@@ -136,9 +136,9 @@ class AnalyticRepresentation:
         neighbour_voxel: voxel (metres) of the subsample the neighbourhoods are drawn from;
             None uses every input point (and the caller's tree).
         max_neighbours: K neighbours per seed (the seed included), at most 1024.
-        chunk_size: seeds per dense chunk (~chunk·V·A·K·12 bytes of temporaries: the default
-            keeps them in a core's L2 cache, which matters when other processes share the
-            memory bus).
+        chunk_size: seeds per dense chunk (~chunk·V·A·K·12 bytes of temporaries). Smaller
+            chunks stay nearer the cache, which pays when other processes share the memory
+            bus (a collection worker); larger ones cost fewer calls (a multi-threaded plan).
         block_size: seeds per per-cell pass (and per thread task), at least chunk_size.
         num_threads: torch intra-op threads during ``represent``; None keeps torch's setting.
     """
@@ -160,8 +160,8 @@ class AnalyticRepresentation:
         unknown_mu: float = 0.5,
         neighbour_voxel: float | None = 0.008,
         max_neighbours: int = 160,
-        chunk_size: int = 16,
-        block_size: int = 128,
+        chunk_size: int = 32,
+        block_size: int = 512,
         num_threads: int | None = None,
     ):
         depths = np.asarray(depths, dtype=np.float32).reshape(-1)
@@ -318,10 +318,12 @@ class AnalyticRepresentation:
             widths[lo:hi] = w[rows, best]
             best_view[lo:hi] = best
 
-        # Seeds go in blocks: the dense stage per cache-sized chunk, then the per-cell stage
-        # (cheap per element but many small steps) once per block while the block's buffers
-        # are still in cache. Blocks are independent, so the thread count never changes a result.
-        blocks = [(lo, min(lo + self.block_size, m)) for lo in range(0, m, self.block_size)]
+        # Seeds go in blocks (one per thread task): the dense stage per chunk, then the per-cell
+        # stage (cheap per element but many small steps: few large calls) once per block.
+        # Seeds are independent, so neither size nor the thread count changes a result.
+        # Blocks no larger than an even share per thread, so the threads finish together.
+        step = min(self.block_size, -(-m // max(1, min(threads, -(-m // self.chunk_size)))))
+        blocks = [(lo, min(lo + step, m)) for lo in range(0, m, step)]
 
         def block(lo: int, hi: int) -> None:
             for c in range(lo, hi, self.chunk_size):
