@@ -145,6 +145,24 @@ def _add_sim_commands(sub) -> None:
     ben.set_defaults(func=_cmd_sim_bench)
 
 
+def _check_objects(objects: str, categories=None) -> bool:
+    """Validate ``--objects`` (and ``--categories``) in the parent: a bad folder is an error
+    here, not a crash in every worker; files that cannot be objects are listed and skipped."""
+    from multigrasp.sim.clearing import ObjectSource
+
+    skipped: list = []
+    try:
+        ObjectSource(objects, tuple(categories) if categories else None).load(skipped)
+        error = None
+    except ValueError as exc:
+        error = str(exc)
+    for path, reason in skipped:
+        print(f"multigrasp: skipping {path}: {reason}", file=sys.stderr)
+    if error is not None:
+        print(f"multigrasp: error: {error}", file=sys.stderr)
+    return error is None
+
+
 def _cmd_sim_collect(args) -> int:
     from multigrasp.sim.collect import collect
 
@@ -153,6 +171,8 @@ def _cmd_sim_collect(args) -> int:
         return 2
     if args.weights is not None and (args.policy != "model" or not Path(args.weights).is_dir()):
         print("multigrasp: error: --weights needs --policy model and a directory", file=sys.stderr)
+        return 2
+    if not _check_objects(args.objects):
         return 2
     st = collect(
         args.out,
@@ -177,12 +197,8 @@ def _cmd_sim_collect(args) -> int:
 
 def _cmd_sim_bench(args) -> int:
     from multigrasp.sim.bench import bench, format_report, write_json
-    from multigrasp.sim.clearing import ObjectSource
 
-    try:
-        ObjectSource(args.objects, tuple(args.categories) if args.categories else None)
-    except ValueError as exc:
-        print(f"multigrasp: error: {exc}", file=sys.stderr)
+    if not _check_objects(args.objects, args.categories):
         return 2
     if args.min_score is not None and not 0.0 <= args.min_score <= 1.0:
         print("multigrasp: error: --min-score must be in [0, 1]", file=sys.stderr)

@@ -139,13 +139,16 @@ class ObjectSource:
             h.update(f"{p.relative_to(root).as_posix()}:{p.stat().st_size};".encode())
         return "dir-" + h.hexdigest()[:10]
 
-    def load(self) -> list[SimObject] | None:
-        """The folder's objects (None for builtin); load once per process, it takes seconds."""
+    def load(self, skipped: list | None = None) -> list[SimObject] | None:
+        """The folder's objects (None for builtin); load once per process, it takes seconds.
+        ``skipped`` collects (path, reason) of files that cannot be objects."""
         if self.builtin:
             return None
-        objects = load_objects(self.spec)
+        if not Path(self.spec).is_dir():
+            raise ValueError(f"--objects {self.spec} is not a directory")
+        objects = load_objects(self.spec, skipped=skipped)
         if not objects:
-            raise ValueError(f"no OBJ/STL/PLY/URDF objects under {self.spec}")
+            raise ValueError(f"no usable OBJ/STL/PLY/URDF objects under {self.spec}")
         return objects
 
 

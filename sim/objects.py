@@ -582,41 +582,71 @@ def _urdf_shape(geom: ET.Element, base: Path, used: list[Path]) -> trimesh.Trime
     return None
 
 
+#: unit scales tried, in order, for a file whose largest extent is beyond the size range
+#: (CAD exports are in millimetres more often than in centimetres)
+_FILE_UNITS = (1e-3, 1e-2)
+_MIN_HULL_VOLUME = 1e-9  # m^3 (1 mm^3): below it a mesh is flat or degenerate, not a solid
+
+
 def load_objects(
     folder: str | Path,
     density: float = 500.0,
     friction: float = 0.8,
     size_range: tuple[float, float] | None = (MIN_SIZE, 0.36),
+    skipped: list[tuple[Path, str]] | None = None,
 ) -> list[SimObject]:
     """Load every ``*.urdf``, ``*.obj``, ``*.stl`` and ``*.ply`` under ``folder`` (recursively).
 
     Mesh files referenced by a URDF are loaded through it (collision geometry, ``scale``,
-    ``<origin>``) and not again on their own. Files are taken in sorted path order.
+    ``<origin>``) and not again on their own. Files are taken in sorted path order. A file
+    that cannot be an object (unreadable, no triangles, a missing mesh reference, flat or
+    degenerate: no volume) is skipped and reported in ``skipped``.
 
     Args:
         folder: directory to scan.
         density: kg/m^3, for the mass when a URDF gives none.
         friction: friction coefficient given to every object.
-        size_range: (min, max) largest extent (m); meshes outside are scaled uniformly into it
-            (e.g. files in millimetres). ``None`` keeps the file's scale.
+        size_range: (min, max) largest extent (m). A mesh larger than max is read in
+            millimetres, else centimetres, if that puts it in the range (a 60-unit box is
+            6 cm); any other mesh outside the range is scaled uniformly into it. ``None``
+            keeps the file's scale.
+        skipped: if given, (path, reason) of every file skipped is appended.
 
     Returns:
-        One ``SimObject`` per file, category ``"loaded"``, named by file stem, centred on its
-        centre of mass. Non-watertight meshes keep their surface but take mass from their hull.
+        One ``SimObject`` per usable file, category ``"loaded"``, named by file stem, centred
+        on its centre of mass. Non-watertight meshes keep their surface but take mass from
+        their hull.
     """
     folder = Path(folder)
     files = sorted(p for p in folder.rglob("*") if p.is_file())
     objects: list[SimObject] = []
     used: set[Path] = set()
-    for p in files:
-        if p.suffix.lower() == ".urdf":
+    urdfs = [p for p in files if p.suffix.lower() == ".urdf"]
+    for p in urdfs:
+        try:
             mesh, mass, refs = _urdf_geometry(p)
             used.update(refs)
             objects.append(_loaded(mesh, p.stem, mass, density, friction, size_range))
+        except (ValueError, OSError, ET.ParseError) as exc:
+            if skipped is not None:
+                skipped.append((p, str(exc)))
     for p in files:
         if p.suffix.lower() in _MESH_SUFFIXES and p.resolve() not in used:
-            objects.append(_loaded(_load_mesh(p), p.stem, None, density, friction, size_range))
+            try:
+                objects.append(_loaded(_load_mesh(p), p.stem, None, density, friction, size_range))
+            except (ValueError, OSError) as exc:
+                if skipped is not None:
+                    skipped.append((p, str(exc)))
     return objects
+
+
+def _file_unit(extent: float, size_range: tuple[float, float] | None) -> float:
+    """Scale (m per file unit) for a mesh whose largest extent is ``extent`` file units."""
+    if size_range is not None and extent > size_range[1]:
+        for unit in _FILE_UNITS:
+            if size_range[0] <= extent * unit <= size_range[1]:
+                return unit
+    return 1.0
 
 
 def _loaded(
@@ -627,7 +657,15 @@ def _loaded(
     friction: float,
     size_range: tuple[float, float] | None,
 ) -> SimObject:
+    if not np.isfinite(mesh.vertices).all():
+        raise ValueError("has non-finite vertices")
+    unit = _file_unit(float(mesh.extents.max()), size_range)
+    if unit != 1.0:
+        mesh = mesh.copy()
+        mesh.apply_scale(unit)
     hull = mesh.convex_hull
+    if not hull.is_volume or hull.volume < _MIN_HULL_VOLUME:
+        raise ValueError("has no volume (flat or degenerate): it cannot be simulated as a solid")
     # an open surface has no volume or centre of mass of its own; its hull stands in
     body = mesh if mesh.is_volume else hull
     mesh, parts = _finish(mesh, [hull], size_range, mass_body=body)

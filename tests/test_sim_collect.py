@@ -13,6 +13,7 @@ import os
 
 import numpy as np
 import pytest
+import trimesh
 
 from multigrasp.hands.hand import get_hand
 from multigrasp.models.features import NEIGHBOURS, unpack_neighbourhood
@@ -61,6 +62,19 @@ def test_builtin_categories_select_the_plates_objects():
     assert ObjectSource("builtin", ("adversarial",)).tag == "builtin-adversarial"
     with pytest.raises(ValueError, match="unknown categories"):
         ObjectSource("builtin", ("cutlery",))
+
+
+def test_bench_and_collect_refuse_a_folder_without_usable_objects(tmp_path, capsys):
+    trimesh.creation.box(extents=(0.1, 0.1, 0.0)).export(tmp_path / "sheet.obj")  # flat
+    bench_args = ["sim", "bench", "--objects", str(tmp_path), "--scenes", "1"]
+    assert main(bench_args) == 2
+    err = capsys.readouterr().err
+    assert "skipping" in err and "sheet.obj" in err and "no usable" in err
+    db = tmp_path / "t.db"
+    args = ["sim", "collect", "--trials", "3", "--out", str(db)]
+    args += ["--objects", str(tmp_path / "nope")]
+    assert main(args) == 2
+    assert "not a directory" in capsys.readouterr().err and not db.exists()
 
 
 def test_bench_rejects_unknown_category_and_missing_weights(tmp_path, capsys):

@@ -120,6 +120,26 @@ def test_load_objects_from_obj_and_urdf(tmp_path):
     assert objs["block"].mesh.is_watertight and objs["can"].mesh.is_watertight
 
 
+def test_load_objects_reads_units_and_skips_what_cannot_be_an_object(tmp_path):
+    trimesh.creation.box(extents=(60.0, 40.0, 30.0)).export(tmp_path / "box_mm.obj")
+    trimesh.creation.box(extents=(15.0, 4.0, 3.0)).export(tmp_path / "bar_cm.obj")
+    trimesh.creation.box(extents=(2.0, 1.0, 0.5)).export(tmp_path / "table.ply")  # 2 m
+    trimesh.creation.box(extents=(0.1, 0.1, 0.0)).export(tmp_path / "sheet.obj")  # flat
+    (tmp_path / "broken.stl").write_bytes(b"not a mesh")
+    (tmp_path / "ghost.urdf").write_text(
+        '<robot name="g"><link name="b"><collision><geometry>'
+        '<mesh filename="missing.stl"/></geometry></collision></link></robot>'
+    )
+    skipped: list = []
+    objs = {o.name: o for o in load_objects(tmp_path, skipped=skipped)}
+    assert sorted(objs) == ["bar_cm", "box_mm", "table"]
+    assert np.allclose(sorted(objs["box_mm"].mesh.extents), [0.03, 0.04, 0.06])  # millimetres
+    assert np.allclose(sorted(objs["bar_cm"].mesh.extents), [0.03, 0.04, 0.15])  # centimetres
+    assert objs["table"].mesh.extents.max() == pytest.approx(0.36)  # clamped into the range
+    assert sorted(p.name for p, _ in skipped) == ["broken.stl", "ghost.urdf", "sheet.obj"]
+    assert all(np.isfinite(o.mesh.center_mass).all() and o.mass > 0 for o in objs.values())
+
+
 # --- camera ----------------------------------------------------------------------------------
 
 
