@@ -586,6 +586,7 @@ def _urdf_shape(geom: ET.Element, base: Path, used: list[Path]) -> trimesh.Trime
 #: (CAD exports are in millimetres more often than in centimetres)
 _FILE_UNITS = (1e-3, 1e-2)
 _MIN_HULL_VOLUME = 1e-9  # m^3 (1 mm^3): below it a mesh is flat or degenerate, not a solid
+_MAX_PARTS = 32  # convex pieces a loaded object may bring to the physics (each is a geom)
 
 
 def load_objects(
@@ -640,6 +641,16 @@ def load_objects(
     return objects
 
 
+def _collision_parts(mesh: trimesh.Trimesh, hull: trimesh.Trimesh) -> list[trimesh.Trimesh]:
+    """Convex collision parts of a loaded mesh: the hull of each connected piece (an OBJ or
+    URDF holding a convex decomposition is a set of disjoint pieces), or the mesh's one hull
+    when it is a single piece or a scan's cloud of fragments (more than ``_MAX_PARTS``)."""
+    pieces = mesh.split(only_watertight=False)
+    hulls = [p.convex_hull for p in pieces if len(p.faces) >= 4]
+    hulls = [h for h in hulls if h.is_volume and h.volume >= _MIN_HULL_VOLUME]
+    return hulls if 2 <= len(hulls) <= _MAX_PARTS else [hull]
+
+
 def _file_unit(extent: float, size_range: tuple[float, float] | None) -> float:
     """Scale (m per file unit) for a mesh whose largest extent is ``extent`` file units."""
     if size_range is not None and extent > size_range[1]:
@@ -668,7 +679,7 @@ def _loaded(
         raise ValueError("has no volume (flat or degenerate): it cannot be simulated as a solid")
     # an open surface has no volume or centre of mass of its own; its hull stands in
     body = mesh if mesh.is_volume else hull
-    mesh, parts = _finish(mesh, [hull], size_range, mass_body=body)
+    mesh, parts = _finish(mesh, _collision_parts(mesh, hull), size_range, mass_body=body)
     return SimObject(
         mesh=mesh,
         name=name,

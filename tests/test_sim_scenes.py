@@ -130,9 +130,18 @@ def test_load_objects_reads_units_and_skips_what_cannot_be_an_object(tmp_path):
         '<robot name="g"><link name="b"><collision><geometry>'
         '<mesh filename="missing.stl"/></geometry></collision></link></robot>'
     )
+    # a convex decomposition (an L of two boxes) keeps its parts; one box is its own hull
+    ell = trimesh.util.concatenate(
+        [trimesh.creation.box((0.1, 0.02, 0.02)), trimesh.creation.box((0.02, 0.02, 0.08))]
+    )
+    ell.vertices[ell.faces[12:].ravel()] += (0.04, 0.0, 0.05)  # the second box: the upright
+    ell.export(tmp_path / "ell.obj")
     skipped: list = []
     objs = {o.name: o for o in load_objects(tmp_path, skipped=skipped)}
-    assert sorted(objs) == ["bar_cm", "box_mm", "table"]
+    assert sorted(objs) == ["bar_cm", "box_mm", "ell", "table"]
+    assert len(objs["ell"].convex_parts) == 2 and len(objs["box_mm"].convex_parts) == 1
+    hull_volume = sum(p.volume for p in objs["ell"].convex_parts)
+    assert hull_volume == pytest.approx(0.1 * 0.02 * 0.02 + 0.02 * 0.02 * 0.08, rel=1e-6)
     assert np.allclose(sorted(objs["box_mm"].mesh.extents), [0.03, 0.04, 0.06])  # millimetres
     assert np.allclose(sorted(objs["bar_cm"].mesh.extents), [0.03, 0.04, 0.15])  # centimetres
     assert objs["table"].mesh.extents.max() == pytest.approx(0.36)  # clamped into the range
