@@ -49,6 +49,12 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--seed", type=int, default=None)
     plan.add_argument("--no-collision", action="store_true", help="skip collision checking")
     plan.add_argument(
+        "--min-score",
+        type=float,
+        default=None,
+        help="lowest score returned (default 0.5 with a decision model; 0: no cut)",
+    )
+    plan.add_argument(
         "--camera-pose",
         type=_pose_arg,
         default=None,
@@ -438,6 +444,7 @@ def _cmd_plan(args) -> int:
         camera_pose=args.camera_pose,
         workspace=args.workspace,
         include_geometry=args.geometry,
+        min_score=args.min_score,
     )
     body = plan_response(result, include_geometry=args.geometry)
     if args.json:
@@ -457,7 +464,7 @@ def _table(body: dict) -> str:
             f"[{x:+.3f} {y:+.3f} {z:+.3f}]"
         )
     if not body["grasps"]:
-        lines.append("  (no collision-free grasp found)")
+        lines.append("  (no collision-free grasp scoring at least --min-score found)")
     t = body["timing_ms"]
     stages = " ".join(f"{k} {v:.0f}" for k, v in t.items() if k != "total")
     lines.append(
