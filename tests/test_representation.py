@@ -206,11 +206,16 @@ def test_partial_cylinder_upper_half(model):
     assert np.all(rep.scores[0, along] == 0)  # 15 cm long: wider than the hand
 
 
-def test_many_seeds_deterministic(model):
-    box = trimesh.creation.box((0.05, 0.08, 0.06))
-    pts, nrm = surface(box, 6000)
+@pytest.fixture(scope="module")
+def partial_box():
+    """A box seen from above and the sides: its surface minus the downward faces."""
+    pts, nrm = surface(trimesh.creation.box((0.05, 0.08, 0.06)), 6000)
     keep = nrm[:, 2] > -0.5
-    pts, nrm = pts[keep], nrm[keep]
+    return pts[keep], nrm[keep]
+
+
+def test_many_seeds_deterministic(model, partial_box):
+    pts, nrm = partial_box
     seeds = np.arange(0, len(pts), 37)
     first = model.represent(pts, nrm, seeds)
     second = model.represent(pts, nrm, seeds)
@@ -221,12 +226,9 @@ def test_many_seeds_deterministic(model):
     np.testing.assert_allclose(np.linalg.norm(first.views, axis=1), 1.0, atol=1e-5)
 
 
-def test_chunks_blocks_and_threads_do_not_change_the_result(model):
+def test_chunks_blocks_and_threads_do_not_change_the_result(model, partial_box):
     # chunk_size, block_size and num_threads only trade cache use and parallelism.
-    box = trimesh.creation.box((0.05, 0.08, 0.06))
-    pts, nrm = surface(box, 6000)
-    keep = nrm[:, 2] > -0.5
-    pts, nrm = pts[keep], nrm[keep]
+    pts, nrm = partial_box
     seeds = np.arange(0, len(pts), 11)
     ref = model.represent(pts, nrm, seeds)
     for chunk, block, threads in ((1, 1, 1), (7, 50, 2), (64, 64, 1), (16, 1024, 2)):
