@@ -647,8 +647,13 @@ def _collision_parts(mesh: trimesh.Trimesh, hull: trimesh.Trimesh) -> list[trime
     when it is a single piece or a scan's cloud of fragments (more than ``_MAX_PARTS``)."""
     pieces = mesh.split(only_watertight=False)
     hulls = [p.convex_hull for p in pieces if len(p.faces) >= 4]
-    hulls = [h for h in hulls if h.is_volume and h.volume >= _MIN_HULL_VOLUME]
+    hulls = [h for h in hulls if _is_solid(h)]
     return hulls if 2 <= len(hulls) <= _MAX_PARTS else [hull]
+
+
+def _is_solid(hull: trimesh.Trimesh) -> bool:
+    """A convex hull with volume: not flat, not a line, not a point."""
+    return bool(hull.is_volume) and hull.volume >= _MIN_HULL_VOLUME
 
 
 def _file_unit(extent: float, size_range: tuple[float, float] | None) -> float:
@@ -672,10 +677,9 @@ def _loaded(
         raise ValueError("has non-finite vertices")
     unit = _file_unit(float(mesh.extents.max()), size_range)
     if unit != 1.0:
-        mesh = mesh.copy()
-        mesh.apply_scale(unit)
+        mesh.apply_scale(unit)  # the caller's freshly loaded mesh
     hull = mesh.convex_hull
-    if not hull.is_volume or hull.volume < _MIN_HULL_VOLUME:
+    if not _is_solid(hull):
         raise ValueError("has no volume (flat or degenerate): it cannot be simulated as a solid")
     # an open surface has no volume or centre of mass of its own; its hull stands in
     body = mesh if mesh.is_volume else hull

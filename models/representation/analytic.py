@@ -322,7 +322,8 @@ class AnalyticRepresentation:
         # stage (cheap per element but many small steps: few large calls) once per block.
         # Seeds are independent, so neither size nor the thread count changes a result.
         # Blocks no larger than an even share per thread, so the threads finish together.
-        step = min(self.block_size, -(-m // max(1, min(threads, -(-m // self.chunk_size)))))
+        workers = max(1, min(threads, -(-m // self.chunk_size)))
+        step = min(self.block_size, -(-m // workers))
         blocks = [(lo, min(lo + step, m)) for lo in range(0, m, step)]
 
         def block(lo: int, hi: int) -> None:
@@ -330,7 +331,7 @@ class AnalyticRepresentation:
                 dense(c, min(c + self.chunk_size, hi))
             finish(lo, hi)
 
-        workers = min(threads, len(blocks))
+        workers = min(workers, len(blocks))
         previous_threads = torch.get_num_threads()
         # Blocks run on a pool of single-threaded workers: every step (numpy's included) then
         # uses all cores, and a core taken by another process slows one worker rather than
