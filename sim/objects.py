@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from .decomposition import convex_parts
+
 __all__ = [
     "CATEGORIES",
     "KINDS",
@@ -642,13 +644,16 @@ def load_objects(
 
 
 def _collision_parts(mesh: trimesh.Trimesh, hull: trimesh.Trimesh) -> list[trimesh.Trimesh]:
-    """Convex collision parts of a loaded mesh: the hull of each connected piece (an OBJ or
-    URDF holding a convex decomposition is a set of disjoint pieces), or the mesh's one hull
-    when it is a single piece or a scan's cloud of fragments (more than ``_MAX_PARTS``)."""
-    pieces = mesh.split(only_watertight=False)
-    hulls = [p.convex_hull for p in pieces if len(p.faces) >= 4]
-    hulls = [h for h in hulls if _is_solid(h)]
-    return hulls if 2 <= len(hulls) <= _MAX_PARTS else [hull]
+    """Convex collision parts of a loaded mesh: each connected piece's own convex parts (its
+    hull, or a V-HACD decomposition when it is markedly non-convex: a ring, a mug), or the
+    mesh's one hull for a scan's cloud of fragments (more than ``_MAX_PARTS`` pieces)."""
+    pieces = [p for p in mesh.split(only_watertight=False) if len(p.faces) >= 4]
+    pieces = [p for p in pieces if _is_solid(p.convex_hull)]
+    if not 1 <= len(pieces) <= _MAX_PARTS:
+        return [hull]
+    parts = [part for p in pieces for part in convex_parts(p)]
+    # a decomposition file's pieces are already convex; past the budget keep one hull each
+    return parts if len(parts) <= 2 * _MAX_PARTS else [p.convex_hull for p in pieces]
 
 
 def _is_solid(hull: trimesh.Trimesh) -> bool:

@@ -149,6 +149,37 @@ def test_load_objects_reads_units_and_skips_what_cannot_be_an_object(tmp_path):
     assert all(np.isfinite(o.mesh.center_mass).all() and o.mass > 0 for o in objs.values())
 
 
+def test_a_non_convex_mesh_keeps_its_hole_and_its_parts_are_cached(tmp_path, monkeypatch):
+    import trimesh.decomposition
+
+    monkeypatch.setenv("MULTIGRASP_CACHE_DIR", str(tmp_path / "cache"))
+    folder = tmp_path / "objects"
+    folder.mkdir()
+    ring = trimesh.creation.annulus(r_min=0.025, r_max=0.04, height=0.03, sections=48)
+    ring.export(folder / "ring.obj")
+    trimesh.creation.box((0.05, 0.04, 0.03)).export(folder / "block.obj")
+    objs = {o.name: o for o in load_objects(folder)}
+    parts = objs["ring"].convex_parts
+    assert len(parts) > 2 and len(objs["block"].convex_parts) == 1
+    # the hole stays open (a hull would fill it) and the parts hold the ring's volume
+    centre = np.zeros((1, 3))  # the ring's centre of mass is its axis
+    assert not any(p.contains(centre)[0] for p in parts)
+    assert sum(p.volume for p in parts) == pytest.approx(ring.volume, rel=0.1)
+    assert len(list((tmp_path / "cache" / "hulls").glob("*.npz"))) == 1
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("decomposed again instead of reading the cache")
+
+    monkeypatch.setattr(trimesh.decomposition, "convex_decomposition", refuse)
+    again = {o.name: o for o in load_objects(folder)}["ring"].convex_parts
+    assert all(np.array_equal(a.vertices, b.vertices) for a, b in zip(parts, again, strict=True))
+    # an unusable cache costs only the recomputation
+    monkeypatch.undo()
+    monkeypatch.setenv("MULTIGRASP_CACHE_DIR", str(folder / "ring.obj"))  # a file, not a dir
+    fresh = {o.name: o for o in load_objects(folder)}["ring"].convex_parts
+    assert len(fresh) == len(parts)
+
+
 # --- camera ----------------------------------------------------------------------------------
 
 
