@@ -1,15 +1,18 @@
 """Closed-loop success on a folder of meshes (``multigrasp sim bench --objects DIR``), the way a
 user brings their own objects (issue 5's hidden check uses such a folder).
 
-Writes a folder of 12 everyday-shaped meshes made with trimesh (a ball, a can, a capsule, a
-cereal box, a cone, a 9 cm cube at the hand's 10 cm limit, a donut, an L-shaped bracket
-stored as a two-piece convex decomposition, a rolling pin, a ring, a mug-sized box in
-millimetres and a wedge), then runs the shipped model (with and without the confidence cut),
-the explore policy and the two-finger baseline on the same plates, and writes the
+Writes a folder of 22 everyday-shaped meshes made with trimesh: 12 primitives (a ball, a can,
+a capsule, a cereal box, a cone, a 9 cm cube at the hand's 10 cm limit, a donut, an L-shaped
+bracket stored as a two-piece convex decomposition, a rolling pin, a ring, a mug-sized box in
+millimetres and a wedge) and 10 household shapes, most of them single non-convex pieces that
+the simulator decomposes (a bowl, a mug with a handle, a drinking glass, a banana, a hammer,
+a bottle, a tea box, a spray can, a flat wrench, an apple). Then it runs the shipped model
+(with and without the confidence cut), the explore policy and the two-finger baseline on the
+same plates, and writes the
 ``sim_folder`` section of bench/RESULTS.md with a per-object table. None of the builtin
 training objects is among them.
 
-Usage: python bench/sim_folder.py [--scenes 20] [--seed 5] [--workers 2]
+Usage: python bench/sim_folder.py [--scenes 30] [--seed 5] [--workers 2]
 """
 
 from __future__ import annotations
@@ -50,12 +53,65 @@ def _meshes() -> dict[str, trimesh.Trimesh]:
         "ring": c.annulus(r_min=0.025, r_max=0.04, height=0.03, sections=48),
         "box_mm": c.box((60.0, 45.0, 90.0)),
         "wedge": wedge,
+        **_household(),
+    }
+
+
+def _cup(radius: float, height: float, wall: float) -> trimesh.Trimesh:
+    """An open-topped cylinder (m) with a ``wall``-thick side and bottom."""
+    c = trimesh.creation
+    inside = c.cylinder(radius=radius - wall, height=height, sections=48)
+    inside.apply_translation((0.0, 0.0, wall))
+    return c.cylinder(radius=radius, height=height, sections=48).difference(inside)
+
+
+def _household() -> dict[str, trimesh.Trimesh]:
+    """Ten household shapes (m); all but four are single non-convex pieces."""
+    c = trimesh.creation
+    shell = c.icosphere(subdivisions=4, radius=0.07).difference(
+        c.icosphere(subdivisions=4, radius=0.064)
+    )
+    bowl = shell.difference(c.box((0.3, 0.3, 0.3)).apply_translation((0.0, 0.0, 0.16)))
+    handle = c.torus(major_radius=0.025, minor_radius=0.006)
+    handle.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (1, 0, 0)))
+    mug = _cup(0.04, 0.095, 0.004).union(handle.apply_translation((0.045, 0.0, 0.0)))
+    # a banana: tapering convex segments along a 9 cm arc
+    arc = np.linspace(-0.9, 0.9, 10)
+    balls = [
+        c.icosphere(subdivisions=2, radius=0.018 * (1 - 0.4 * abs(t))).apply_translation(
+            (0.09 * np.sin(t), 0.0, 0.09 * np.cos(t) - 0.09)
+        )
+        for t in arc
+    ]
+    banana = trimesh.boolean.union(
+        [trimesh.convex.convex_hull(np.vstack([a.vertices, b.vertices]))
+         for a, b in zip(balls[:-1], balls[1:], strict=True)]
+    )  # fmt: skip
+    hammer = c.box((0.25, 0.025, 0.02)).union(
+        c.box((0.03, 0.09, 0.03)).apply_translation((0.11, 0.0, 0.0))
+    )
+    wrench = c.box((0.18, 0.02, 0.008)).union(
+        c.cylinder(radius=0.02, height=0.008).apply_translation((0.09, 0.0, 0.0))
+    )
+    profile = np.array([[0, 0], [0.033, 0], [0.033, 0.14], [0.014, 0.19], [0.014, 0.22],
+                        [0, 0.22]], float)  # fmt: skip
+    return {
+        "bowl": bowl,
+        "mug": mug,
+        "glass": _cup(0.032, 0.11, 0.003),
+        "banana": banana,
+        "hammer": hammer,
+        "bottle": c.revolve(profile, sections=48),
+        "teabox": c.box((0.07, 0.07, 0.12)),
+        "spray": c.cylinder(radius=0.026, height=0.18, sections=48),
+        "wrench": wrench,
+        "apple": c.icosphere(subdivisions=3, radius=0.04).apply_scale((1.0, 1.0, 0.9)),
     }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--scenes", type=int, default=20)
+    ap.add_argument("--scenes", type=int, default=30)
     ap.add_argument("--seed", type=int, default=5)
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
@@ -93,8 +149,10 @@ def main() -> None:
             table(head, rows),
             "Per object: successes/trials (objects picked):",
             table(["object", "on plates", *(lab for lab, _ in res)], obj_rows),
-            "The folder is written by the script (trimesh primitives; `box_mm` is in "
-            "millimetres and is read as 6×4.5×9 cm; `bracket` is two convex pieces). "
+            "The folder is written by the script (trimesh primitives and booleans; `box_mm` "
+            "is in millimetres and is read as 6×4.5×9 cm; `bracket` is two convex pieces; "
+            "bowl, mug, glass, banana, hammer, wrench, donut and ring are single non-convex "
+            "pieces, simulated as their V-HACD parts). "
             "`model, no cut`: `--min-score 0`.",
         ]
     )
