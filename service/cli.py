@@ -112,15 +112,17 @@ def _add_sim_commands(sub) -> None:
     col.add_argument("--workers", type=int, default=2, help="processes clearing plates")
     col.add_argument(
         "--policy",
-        choices=["explore", "model"],
+        choices=["explore", "model", "uncertain"],
         default="explore",
-        help="explore: the paper's (random type); model: on-policy, the decision model's top 5",
+        help="explore: the paper's (random type); model: on-policy, the decision model's top 5; "
+        "uncertain: explore with each seed's type drawn by the model's uncertainty p(1-p)",
     )
     col.add_argument(
         "--weights",
         default=None,
         metavar="DIR",
-        help="checkpoint root for --policy model (DIR/<hand>/), default the shipped weights",
+        help="checkpoint root for --policy model|uncertain (DIR/<hand>/), default the shipped "
+        "weights",
     )
     col.add_argument("--no-progress", action="store_true", help="no progress bar")
     col.set_defaults(func=_cmd_sim_collect)
@@ -175,8 +177,11 @@ def _cmd_sim_collect(args) -> int:
     if args.trials < 1:
         print("multigrasp: error: --trials must be >= 1", file=sys.stderr)
         return 2
-    if args.weights is not None and (args.policy != "model" or not Path(args.weights).is_dir()):
-        print("multigrasp: error: --weights needs --policy model and a directory", file=sys.stderr)
+    if args.weights is not None and (args.policy == "explore" or not Path(args.weights).is_dir()):
+        print(
+            "multigrasp: error: --weights needs --policy model or uncertain and a directory",
+            file=sys.stderr,
+        )
         return 2
     if not _check_objects(args.objects):
         return 2

@@ -86,6 +86,10 @@ class PlanOptions:
     min_antipodal: float = MIN_ANTIPODAL
     centroid_scale: float = CENTROID_SCALE
     min_score: float | None = None  # None: MIN_SCORE with a decision model, else 0
+    #: explore mode's grasp type per seed: "uniform" (the paper's random draw) or "uncertain"
+    #: (drawn in proportion to the decision model's p·(1-p) at each type's best cell: active
+    #: data collection). Library and simulator only; not a request field.
+    explore_types: str = "uniform"
 
     def validate(self) -> None:
         checks = [
@@ -100,6 +104,10 @@ class PlanOptions:
                 "max_approach_angle must be in (0, pi] rad",
             ),
             (self.mode in ("exploit", "explore"), "mode must be 'exploit' or 'explore'"),
+            (
+                self.explore_types in ("uniform", "uncertain"),
+                "explore_types must be 'uniform' or 'uncertain'",
+            ),
             (0.0 <= self.min_antipodal <= 1.0, "min_antipodal must be in [0, 1]"),
             (0.0 <= self.centroid_scale <= 1.0, "centroid_scale must be 0..1 m"),
             (
@@ -231,7 +239,12 @@ class Planner:
         seeds = select_seeds(scene, opts.num_seeds, rng)
         parts = self._represent(scene, seeds, opts.augment, rng)
         _lap(clock, "representation")
-        decision = None if opts.mode == "explore" else self.decision_for(hand)
+        uncertain = opts.mode == "explore" and opts.explore_types == "uncertain"
+        decision = None if opts.mode == "explore" and not uncertain else self.decision_for(hand)
+        if uncertain and decision is None:
+            raise InvalidParameterError(
+                f"explore_types='uncertain' needs a decision model for hand {hand.name!r}"
+            )
         cone = [_in_approach_cone(scene, p.rep, opts.max_approach_angle) for p in parts]
         table = self.feasibility(hand)
         scores = [
@@ -579,22 +592,11 @@ def _cell_scores(
     if M == 0:
         return np.zeros((0, A, D, C), np.float32)
     if mode == "explore":
-        # The paper's data-collection policy: a random allowed type per seed, its best cell by
-        # antipodal score. Scores saturate at 1 on many cells of a seed, so ties are broken at
-        # random: a first-index argmax would always pick angle 0 at the shallowest depth.
-        # Among tied cells the deepest depth goes first (as in exploit): more finger holds.
-        types = rng.choice(np.flatnonzero(allowed), size=M)
-        m = np.arange(M)
-        cand = np.where(valid[m, :, :, types], rep.scores, 0.0)  # (M,A,D) for the drawn type
-        best = cand.reshape(M, -1).max(axis=1)
-        tied = (cand >= best[:, None, None] - 1e-6) & (cand > 0)
-        deepest = np.where(tied, np.arange(D)[None, None, :], -1).max(axis=(1, 2))
-        tied &= np.arange(D)[None, None, :] == deepest[:, None, None]
-        pick = np.where(tied, rng.random(cand.shape), -1.0).reshape(M, -1).argmax(axis=1)
-        a, d = np.unravel_index(pick, (A, D))
-        out = np.zeros((M, A, D, C), np.float32)
-        out[m, a, d, types] = cand[m, a, d]
-        return out
+        if decision is None:  # the paper's data-collection policy: a random allowed type
+            types = rng.choice(np.flatnonzero(allowed), size=M)
+        else:
+            types = _uncertain_types(decision, rep, hand, raw_points, valid, rng)
+        return _explore_cells(valid, rep.scores, types, rng)
     valid &= (rep.scores >= min_antipodal)[..., None]
     if decision is not None:
         needed = valid.any(axis=(2, 3))  # (M,A): rows of cells the ranking can use
@@ -609,6 +611,59 @@ def _cell_scores(
         # Ties (saturated scores) go to the deeper cell: more of the fingers holds the object.
         score = score * (1.0 - DEPTH_TIE_BREAK * (D - 1 - d_idx))[..., None]
     return np.where(valid, score, 0.0).astype(np.float32)
+
+
+def _explore_cells(valid: np.ndarray, scores: np.ndarray, types: np.ndarray, rng) -> np.ndarray:
+    """(M,A,D,C) explore-mode scores: per seed, the drawn type ``types`` (M,) (-1: none) at
+    its best cell by antipodal score ``scores`` (M,A,D), scored by it; 0 elsewhere.
+
+    Scores saturate at 1 on many cells of a seed, so ties are broken at random: a first-index
+    argmax would always pick angle 0 at the shallowest depth. Among tied cells the deepest
+    depth goes first (as in exploit): more finger holds."""
+    M, A, D, C = valid.shape
+    m = np.arange(M)
+    cand = np.where(valid[m, :, :, np.maximum(types, 0)] & (types >= 0)[:, None, None], scores, 0.0)
+    best = cand.reshape(M, -1).max(axis=1)
+    tied = (cand >= best[:, None, None] - 1e-6) & (cand > 0)
+    deepest = np.where(tied, np.arange(D)[None, None, :], -1).max(axis=(1, 2))
+    tied &= np.arange(D)[None, None, :] == deepest[:, None, None]
+    pick = np.where(tied, rng.random(cand.shape), -1.0).reshape(M, -1).argmax(axis=1)
+    a, d = np.unravel_index(pick, (A, D))
+    out = np.zeros((M, A, D, C), np.float32)
+    out[m, a, d, np.maximum(types, 0)] = cand[m, a, d]
+    return out
+
+
+def _uncertain_types(
+    decision, rep: Representation, hand: Hand, raw_points: np.ndarray, valid: np.ndarray, rng
+) -> np.ndarray:
+    """(M,) int: per seed, a grasp type drawn in proportion to the decision model's
+    uncertainty p·(1-p) at that type's best cell (highest antipodal score, then the deepest);
+    -1 where no type has a valid cell. Active data collection: trials go where the model
+    cannot yet tell success from failure, not where it is already sure."""
+    M, A, D, C = valid.shape
+    needed = valid.any(axis=(2, 3))  # (M,A)
+    rows = np.flatnonzero(needed.any(axis=1))
+    types = np.full(M, -1, np.int64)
+    if len(rows) == 0:
+        return types
+    p = decision.predict(
+        _decision_input(decision, rep, hand, raw_points, rows), needed=needed[rows]
+    )
+    v = valid[rows]  # (R,A,D,C)
+    # best cell per type: antipodal score first, the deeper depth on ties
+    key = np.where(v, rep.scores[rows][..., None] + 1e-3 * np.arange(D)[None, None, :, None], -1)
+    flat = key.reshape(len(rows), A * D, C).argmax(axis=1)  # (R,C)
+    a, d = np.divmod(flat, D)
+    r = np.arange(len(rows))[:, None]
+    c = np.arange(C)[None, :]
+    prob = p[r, a, d, c].astype(np.float64)
+    w = np.where(v.any(axis=(1, 2)), prob * (1.0 - prob), 0.0)  # (R,C)
+    total = w.sum(axis=1)
+    cdf = np.cumsum(w, axis=1) / np.where(total > 0, total, 1.0)[:, None]
+    drawn = np.minimum((cdf < rng.random((len(rows), 1))).sum(axis=1), C - 1)
+    types[rows] = np.where(total > 0, drawn, -1)
+    return types
 
 
 def _decision_input(

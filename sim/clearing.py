@@ -77,7 +77,10 @@ class Policy:
     is on-policy data collection: the trials land where the model is confident, which is where
     its confident mistakes are (the exploration policy's random types rarely go there).
 
-    ``min_score``: the planner's exploit-mode ``min_score`` (None: the planner's default)."""
+    ``min_score``: the planner's exploit-mode ``min_score`` (None: the planner's default).
+
+    ``explore_types``: explore mode's type choice, ``"uniform"`` (the paper's) or
+    ``"uncertain"`` (drawn by the decision model's p·(1-p): active data collection)."""
 
     name: str
     hand: str
@@ -85,6 +88,7 @@ class Policy:
     weights: str | None = None
     sample_top: int = 1
     min_score: float | None = None
+    explore_types: str = "uniform"
 
     def __post_init__(self) -> None:
         if self.sample_top < 1:
@@ -99,6 +103,10 @@ POLICIES: dict[str, Policy] = {
     "two-finger": Policy("two-finger", "parallel_jaw", "exploit"),
     # on-policy collection (``sim collect --policy model``): the model's top 5, one at random
     "model-sample": Policy("model-sample", "inspire", "exploit", sample_top=5),
+    # active collection (``sim collect --policy uncertain``): explore, the type by uncertainty
+    "explore-uncertain": Policy(
+        "explore-uncertain", "inspire", "explore", explore_types="uncertain"
+    ),
 }
 
 
@@ -374,6 +382,7 @@ def _attempt(
         top_k=policy.sample_top,
         num_seeds=PLAN_SEEDS,
         min_score=policy.min_score,
+        explore_types=policy.explore_types,
     )
     t2 = time.perf_counter()
     plate.ranking = result.models["ranking"] or ""

@@ -4,7 +4,10 @@ many plates, every executed trial written to the SQLite trial store (DESIGN §12
 ``policy="model"`` collects on-policy instead: the decision model (shipped, or ``weights``)
 ranks and one of its 5 best collision-free grasps is executed (``clearing.POLICIES
 ["model-sample"]``); a model trained on exploration trials and then on these learns from its
-own confident mistakes (one round of DAgger).
+own confident mistakes (one round of DAgger). ``policy="uncertain"`` is active collection: the
+exploration policy, but each seed's grasp type is drawn in proportion to the decision model's
+uncertainty p·(1-p) there (``clearing.POLICIES["explore-uncertain"]``), so the trials go where
+the model cannot yet tell success from failure.
 
 Plates ``0, 1, 2, ...`` of a run are cleared in order of index (``sim.clearing``) until ``N``
 trials are written. Each trial's ``trial_id`` is a pure function of the run and its place in it,
@@ -196,12 +199,14 @@ def collect(
         progress: show a tqdm bar (trials/s, running success).
         on_trial: called after each trial is handled with (trial, created) (tests use it to
             simulate a kill).
-        policy: ``"explore"`` (the paper's) or ``"model"`` (on-policy, see the module doc).
+        policy: ``"explore"`` (the paper's), ``"model"`` (on-policy) or ``"uncertain"``
+            (active), see the module doc.
         weights: checkpoint root of the model policy's decision model (``<weights>/<hand>``);
             None: the shipped one.
 
     Raises:
-        CheckpointError: ``policy="model"`` without a usable checkpoint for ``hand``.
+        CheckpointError: ``policy="model"`` or ``"uncertain"`` without a usable checkpoint
+            for ``hand``.
 
     Returns:
         ``CollectStats``.
@@ -210,11 +215,12 @@ def collect(
 
     if policy == "explore":
         pol = replace(POLICIES["explore"], hand=hand)
-    elif policy == "model":
-        pol = replace(POLICIES["model-sample"], hand=hand, weights=weights)
+    elif policy in ("model", "uncertain"):
+        name = "model-sample" if policy == "model" else "explore-uncertain"
+        pol = replace(POLICIES[name], hand=hand, weights=weights)
         _require_checkpoint(hand, weights)
     else:
-        raise ValueError(f"unknown collection policy {policy!r}: 'explore' or 'model'")
+        raise ValueError(f"unknown collection policy {policy!r}: 'explore', 'model' or 'uncertain'")
     src = ObjectSource(objects)
     tag = src.tag
     stats = CollectStats()

@@ -111,6 +111,41 @@ def test_explore_mode_and_type_filter(planner: Planner):
     assert set(res2.grasps.type_index.tolist()) <= {0, 5}
 
 
+class _UnsureOfOneType:
+    """A decision model sure of every type but one (p = 0.5 there, 0.999 elsewhere)."""
+
+    input = "representation"
+    name = "unsure-of-one"
+
+    def __init__(self, unsure: int, num_types: int):
+        self.unsure, self.num_types = unsure, num_types
+
+    def predict(self, features, needed=None):
+        p = np.full(features.shape[:3] + (self.num_types,), 0.999, np.float32)
+        p[..., self.unsure] = 0.5
+        return p
+
+
+def test_uncertain_exploration_draws_the_type_the_model_is_unsure_of(planner: Planner):
+    """explore_types="uncertain" draws each seed's type by p(1-p): here almost always the one
+    type at p = 0.5 (weight 0.25 against 0.001 for each of the others)."""
+    _, cloud = _scene(5, 4)
+    hand = planner.plan(cloud.points, top_k=1, collision_check=False).hand
+    unsure = Planner()
+    unsure._decision[hand.name] = _UnsureOfOneType(2, len(hand.grasp_types))
+    kw = dict(mode="explore", seed=1, top_k=20, collision_check=False)
+    res = unsure.plan(cloud.points, explore_types="uncertain", **kw)
+    assert res.models["ranking"] == "explore" and res.models["decision"] == "unsure-of-one"
+    types = res.grasps.type_index
+    assert len(types) >= 10 and np.mean(types == 2) > 0.8
+    uniform = unsure.plan(cloud.points, **kw).grasps.type_index
+    assert np.mean(uniform == 2) < 0.3  # the paper's draw ignores the model
+    with pytest.raises(InvalidParameterError, match="decision model"):
+        unsure.plan(cloud.points, hand="parallel_jaw", explore_types="uncertain", **kw)
+    with pytest.raises(InvalidParameterError, match="explore_types"):
+        unsure.plan(cloud.points, explore_types="greedy", **kw)
+
+
 def test_exploit_skips_cells_below_the_antipodal_floor(planner: Planner):
     """Exploit ranks only cells the representation rates >= min_antipodal (both rankings);
     explore (the paper's data-collection policy) ignores the floor."""
