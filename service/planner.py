@@ -25,7 +25,12 @@ from multigrasp.hands.hand import Hand, get_hand
 from multigrasp.hands.profile import shipped_profiles
 from multigrasp.models.decision import DecisionPolicy, load_checkpoint
 from multigrasp.models.features import model_inputs, needs_points, seed_neighbourhoods
-from multigrasp.models.representation.analytic import AnalyticRepresentation
+from multigrasp.models.representation.analytic import (
+    OUTLINE_HALF_WINDOW,
+    AnalyticRepresentation,
+    friction_score,
+    outline_friction,
+)
 from multigrasp.models.representation.base import Representation, grasp_rotation
 from multigrasp.service import collision
 from multigrasp.service.grasps import GraspArray, frame_pose
@@ -319,6 +324,8 @@ class Planner:
         free, centers = grasps.take(order), centers[order]
         clock.lap("collision")
         accepted: list[int] = []
+        # the antipodal floor again, on the raw outline, for grasps about to be returned
+        outline = opts.mode == "exploit" and opts.min_antipodal > 0
         budget = opts.top_k - (len(kept) if kept is not None else 0)
         near_t = [] if kept is None else list(kept.translation)
         near_R = [] if kept is None else list(kept.rotation)
@@ -339,6 +346,9 @@ class Planner:
                 if _suppressed(free.translation[j], free.rotation[j], near_t, near_R):
                     continue
                 clock.lap("nms")
+                if outline and not self._outline_holds(cs.scene, free, j, opts.min_antipodal):
+                    clock.lap("verify")
+                    continue
                 if collision.verify_one(cs, posed, int(i), approach[i], opts.approach_distance):
                     accepted.append(j)
                     near_t.append(free.translation[j])
@@ -350,6 +360,23 @@ class Planner:
         result.collision_free[:] = True
         clock.lap("nms")
         return result
+
+    def _outline_holds(self, scene, grasps: GraspArray, j: int, floor: float) -> bool:
+        """Grasp j's contacts, re-measured on the raw outline (``outline_friction``), score
+        at least ``floor``; a side too sparsely observed to fit keeps its representation
+        score."""
+        rep = self.representation
+        t, R, depth = grasps.translation[j], grasps.rotation[j], float(grasps.depth[j])
+        reach = np.sqrt(
+            max(abs(rep.x_min), depth) ** 2
+            + (0.5 * float(grasps.width[j])) ** 2
+            + (rep.finger_half_height + OUTLINE_HALF_WINDOW) ** 2
+        )
+        voxels = np.asarray(scene.tree.query_ball_point(t, reach + scene.voxel_size), np.int64)
+        voxels = voxels[~scene.on_plane[voxels]]  # the support is not a contact
+        points = scene.raw_points_in_voxels(voxels)
+        mu = outline_friction(points, t, R, depth, rep.x_min, rep.finger_half_height)
+        return not bool(np.any(friction_score(mu[np.isfinite(mu)]) < floor))
 
     def _second_pass(self, cs, hand, first, parts, cells, scores, opts, clock):
         """(grasps, candidates checked): the first pass's collision-free grasps topped up from

@@ -17,7 +17,7 @@ from multigrasp.errors import (
 )
 from multigrasp.service import collision
 from multigrasp.service.cli import main as cli_main
-from multigrasp.service.planner import MIN_SCORE, Planner, centroid_weight
+from multigrasp.service.planner import MIN_ANTIPODAL, MIN_SCORE, Planner, centroid_weight
 from multigrasp.service.preprocess import object_segments, preprocess, select_seeds
 from multigrasp.service.response import plan_response
 from multigrasp.sim.camera import SIM_STREAM, DepthCamera
@@ -199,6 +199,28 @@ def _placed(meshes: list[trimesh.Trimesh], xy: list[tuple[float, float]]):
     camera = DepthCamera(pose=_camera_pose(np.random.default_rng(0), (0.6, 0.6), 0.1), **SIM_STREAM)
     scene = Scene(objects, poses, make_table(), camera, 0)
     return scene, scene.render(np.random.default_rng(0))
+
+
+def test_exploit_drops_grasps_whose_raw_outline_is_below_the_floor(planner: Planner):
+    """Exploit re-measures each returned grasp's contacts on the raw outline and keeps only
+    those scoring at least min_antipodal; a 9 cm box (diagonal grasps across its corners)
+    has grasps the check drops, and min_antipodal=0 turns it off."""
+    _, cloud = _placed([trimesh.creation.box(extents=(0.09, 0.09, 0.09))], [(0.0, 0.0)])
+    scene = preprocess(cloud.points, camera_pose=cloud.camera_pose)
+    kw = dict(camera_pose=cloud.camera_pose, seed=0, top_k=30, min_score=0.0,
+              max_candidates=2000, candidates_per_seed=4)  # fmt: skip
+
+    def holds(grasps, floor):
+        return [planner._outline_holds(scene, grasps, j, floor) for j in range(len(grasps))]
+
+    kept = planner.plan(cloud.points, **kw).grasps
+    assert len(kept) > 0 and all(holds(kept, MIN_ANTIPODAL))
+    # without the check, the representation's floor alone lets some of them through
+    unchecked = Planner()
+    unchecked._outline_holds = lambda *args: True
+    assert not all(holds(unchecked.plan(cloud.points, **kw).grasps, MIN_ANTIPODAL))
+    off = planner.plan(cloud.points, min_antipodal=0.0, **kw).grasps
+    assert not all(holds(off, MIN_ANTIPODAL))
 
 
 def test_object_segments_split_separate_objects():

@@ -12,7 +12,9 @@ from multigrasp.models.representation import (
     NUM_ANGLES,
     AnalyticRepresentation,
     Representation,
+    friction_score,
     grasp_rotation,
+    outline_friction,
 )
 
 TOP = np.array([0.0, 0.0, 1.0])
@@ -259,3 +261,35 @@ def test_empty_seed_list(model):
 def test_invalid_input(model, points, normals, seeds):
     with pytest.raises(InvalidCloudError):
         model.represent(points, normals, seeds)
+
+
+def _face_outline_points(angle: float, pitch: float = 0.002) -> np.ndarray:
+    """Raw points of a long box's top face (9 x 30 cm, a 2 mm grid) in a grasp frame whose
+    closing axis y makes ``angle`` with the normal +u of a long face: the grasp point sits
+    2 cm inside that face, so the +y contact lies on it, not at a corner; x is the approach."""
+    u, v = np.meshgrid(np.arange(-0.045, 0.045 + 1e-9, pitch), np.arange(-0.15, 0.15, pitch))
+    top = np.column_stack([u.ravel(), v.ravel()]) - (0.025, 0.0)
+    rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    yz = top @ rot  # rows: y = closing, z = finger direction
+    return np.column_stack([np.full(len(yz), 0.005), yz])
+
+
+@pytest.mark.parametrize("angle", [0.0, np.deg2rad(30.0), np.deg2rad(58.0)])
+def test_outline_friction_is_the_slope_of_the_face_at_the_contact(angle):
+    """A straight face crossed at angle φ to its normal needs μ = tan φ at that contact."""
+    pts = _face_outline_points(angle)
+    mu = outline_friction(pts, np.zeros(3), np.eye(3), 0.02, -0.01, 0.01)
+    assert mu[0] == pytest.approx(np.tan(angle), abs=0.08)
+    assert friction_score(mu[0]) == pytest.approx(friction_score(np.tan(angle)), abs=0.08)
+
+
+def test_outline_friction_of_a_round_silhouette_is_small_and_unknown_without_points():
+    t = np.linspace(0.0, 2 * np.pi, 400, endpoint=False)
+    circle = 0.03 * np.column_stack([np.zeros_like(t), np.cos(t), np.sin(t)])
+    circle[:, 0] = 0.005
+    mu = outline_friction(circle, np.zeros(3), np.eye(3), 0.02, -0.01, 0.01)
+    assert np.all(mu < 0.15)  # the apex of a 3 cm cylinder, both sides
+    few = outline_friction(circle[::100], np.zeros(3), np.eye(3), 0.02, -0.01, 0.01)
+    assert np.isnan(few).all()
+    above = circle + (0.05, 0.0, 0.0)  # beyond the slab's depth: nothing to close on
+    assert np.isnan(outline_friction(above, np.zeros(3), np.eye(3), 0.02, -0.01, 0.01)).all()

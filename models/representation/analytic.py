@@ -37,6 +37,15 @@ although the unseen side below it is graspable. For each contact:
    across the closing line or a round silhouette scores high. With neither side usable the
    contact gets ``unknown_mu``.
 
+Outline check (exploit mode, ``outline_friction``). Rule 2's tangents join contacts of
+neighbouring angles, each picked from a coarse (``neighbour_voxel``) subsample with a ragged
+silhouette, so a straight face crossed obliquely (a diagonal grasp across a box's corner) can
+score like a face crossed square-on. The planner therefore re-measures the contacts of a grasp
+it is about to return on the raw points: the outline of the slab (its farthest point along the
+closing direction in each 2 mm band along z) within 10 mm either side of each contact, fitted
+by a line; μ = |dy/dz| of that line, and the grasp is dropped when the score this μ gives is
+below the antipodal floor.
+
 Implementation: one KD-tree query per call (K nearest within the slab's bounding radius on a
 ``neighbour_voxel`` subsample of the cloud), then per chunk of seeds dense tensors over
 seeds × views × angles × neighbours; the depth axis comes from sorting each seed's neighbours by
@@ -64,6 +73,63 @@ _NEUTRAL = _QZERO * 1024  # key of y = 0 at sorted position 0
 _NORMAL_VIEW_BONUS = 0.05  # score margin a tilted view needs to replace the inward normal
 _MIN_TANGENT = 0.003  # shortest / longest contact-to-contact segment taken as a boundary tangent
 _MAX_TANGENT = 0.03
+
+
+#: Outline check: half the window along z fitted at each contact, the band width, the bands needed.
+OUTLINE_HALF_WINDOW = 0.010  # m, about half a finger pad
+OUTLINE_BIN = 0.002  # m, the sim camera's pixel pitch at 0.6 m
+OUTLINE_MIN_BINS = 4
+
+
+def friction_score(mu: np.ndarray | float) -> np.ndarray:
+    """Antipodal score of a cell whose worse contact needs friction ``mu`` (GraspNet's
+    convention): ``clip(1.1 - max(mu, 0.1), 0, 1)``."""
+    return np.clip(1.1 - np.maximum(mu, 0.1), 0.0, 1.0)
+
+
+def outline_friction(
+    points: np.ndarray,
+    center: np.ndarray,
+    rotation: np.ndarray,
+    depth: float,
+    x_min: float,
+    half_height: float,
+) -> np.ndarray:
+    """Friction the two contacts of one parallel grasp need, from the observed outline.
+
+    Args:
+        points: (P,3) observed points near the grasp (raw, not subsampled), metres.
+        center: (3,) grasp point; rotation: (3,3) columns approach x, closing y, finger z.
+        depth: how far past the grasp point the slab reaches along x, metres.
+        x_min: where the slab starts along x (negative: above the grasp point), metres.
+        half_height: the finger's half extent along z, metres.
+
+    Returns:
+        (2,) μ = |dy/dz| of the line fitted to the slab's outline (its farthest point along
+        ±y in each ``OUTLINE_BIN`` band of z) within ``OUTLINE_HALF_WINDOW`` of the +y and the
+        -y contact; NaN where fewer than ``OUTLINE_MIN_BINS`` bands hold points.
+    """
+    loc = (np.asarray(points, np.float64) - np.asarray(center, np.float64)) @ np.asarray(
+        rotation, np.float64
+    )
+    loc = loc[(loc[:, 0] >= x_min) & (loc[:, 0] <= depth)]
+    mu = np.full(2, np.nan)
+    for i, side in enumerate((1.0, -1.0)):
+        y, z = side * loc[:, 1], loc[:, 2]
+        band = np.abs(z) <= half_height
+        if not band.any():
+            continue
+        z_contact = z[band][np.argmax(y[band])]
+        near = np.abs(z - z_contact) <= OUTLINE_HALF_WINDOW
+        yn, zn = y[near], z[near]
+        bins = np.floor((zn - z_contact) / OUTLINE_BIN).astype(np.int64)
+        order = np.lexsort((-yn, bins))  # per band, the farthest point first
+        first = np.r_[True, np.diff(bins[order]) != 0]
+        if first.sum() < OUTLINE_MIN_BINS:
+            continue
+        slope = np.polyfit(zn[order][first], yn[order][first], 1)[0]
+        mu[i] = abs(slope)
+    return mu
 
 
 def _inference(fn: Callable[[int, int], None], lo: int, hi: int) -> None:
@@ -544,9 +610,9 @@ class AnalyticRepresentation:
             np.concatenate([ang, ang + a]),
             np.concatenate([dep, dep]),
         )
-        mu_cell = np.maximum(np.maximum(mu[: cells.size], mu[cells.size :]), 0.1)
+        mu_cell = np.maximum(mu[: cells.size], mu[cells.size :])
         scores = np.zeros((c, v, a, d), np.float32)
-        scores.reshape(-1)[cells] = np.clip(1.1 - mu_cell, 0.0, 1.0)
+        scores.reshape(-1)[cells] = friction_score(mu_cell)
         widths = np.minimum(raw_width, self.max_width).astype(np.float32)
         return scores, widths
 
