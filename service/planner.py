@@ -27,6 +27,8 @@ from multigrasp.models.decision import DecisionPolicy, load_checkpoint
 from multigrasp.models.features import model_inputs, needs_points, seed_neighbourhoods
 from multigrasp.models.representation.analytic import (
     OUTLINE_HALF_WINDOW,
+    RUNS_ON,
+    RUNS_ON_TOLERANCE,
     AnalyticRepresentation,
     friction_score,
     outline_friction,
@@ -362,20 +364,29 @@ class Planner:
         return result
 
     def _outline_holds(self, scene, grasps: GraspArray, j: int, floor: float) -> bool:
-        """Grasp j's contacts, re-measured on the raw outline (``outline_friction``), score
-        at least ``floor``; a side too sparsely observed to fit keeps its representation
-        score."""
+        """Grasp j's contacts, re-measured on the raw points (``outline_friction``: the
+        observed normal where the surface runs on past a contact, else the outline's slope),
+        score at least ``floor``; a side too sparsely observed to fit keeps its
+        representation score."""
         rep = self.representation
         t, R, depth = grasps.translation[j], grasps.rotation[j], float(grasps.depth[j])
         reach = np.sqrt(
-            max(abs(rep.x_min), depth) ** 2
-            + (0.5 * float(grasps.width[j])) ** 2
+            (max(abs(rep.x_min), depth) + RUNS_ON_TOLERANCE[1]) ** 2
+            + (0.5 * float(grasps.width[j]) + RUNS_ON[1]) ** 2
             + (rep.finger_half_height + OUTLINE_HALF_WINDOW) ** 2
         )
         voxels = np.asarray(scene.tree.query_ball_point(t, reach + scene.voxel_size), np.int64)
         voxels = voxels[~scene.on_plane[voxels]]  # the support is not a contact
-        points = scene.raw_points_in_voxels(voxels)
-        mu = outline_friction(points, t, R, depth, rep.x_min, rep.finger_half_height)
+        raw = scene.raw_indices_in_voxels(voxels)
+        mu = outline_friction(
+            scene.raw_points[raw],
+            scene.normals[scene.raw_voxel[raw]],
+            t,
+            R,
+            depth,
+            rep.x_min,
+            rep.finger_half_height,
+        )
         return not bool(np.any(friction_score(mu[np.isfinite(mu)]) < floor))
 
     def _second_pass(self, cs, hand, first, parts, cells, scores, opts, clock):

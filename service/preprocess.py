@@ -66,16 +66,19 @@ class SceneCloud:
 
     def raw_points_in_voxels(self, voxel_index: np.ndarray) -> np.ndarray:
         """(R',3) raw points of the given voxels: the observed points an exact check must see."""
+        return self.raw_points[self.raw_indices_in_voxels(voxel_index)]
+
+    def raw_indices_in_voxels(self, voxel_index: np.ndarray) -> np.ndarray:
+        """(R',) int64 indices into ``raw_points`` of the raw points of the given voxels."""
         voxel_index = np.unique(np.asarray(voxel_index, np.int64))
         if len(voxel_index) == 0:
-            return np.zeros((0, 3), np.float32)
+            return np.zeros(0, np.int64)
         order, starts = self._raw_order()
         lo, hi = starts[voxel_index], starts[voxel_index + 1]
         counts = hi - lo
         # Concatenate the ranges [lo, hi) without a Python loop.
         offsets = np.repeat(lo - np.concatenate([[0], np.cumsum(counts)[:-1]]), counts)
-        idx = np.arange(counts.sum()) + offsets
-        return self.raw_points[order[idx]]
+        return order[np.arange(counts.sum()) + offsets]
 
     def _raw_order(self) -> tuple[np.ndarray, np.ndarray]:
         """Raw points grouped by voxel (CSR order and offsets), built on first use."""

@@ -37,14 +37,19 @@ although the unseen side below it is graspable. For each contact:
    across the closing line or a round silhouette scores high. With neither side usable the
    contact gets ``unknown_mu``.
 
-Outline check (exploit mode, ``outline_friction``). Rule 2's tangents join contacts of
+Contact check (exploit mode, ``outline_friction``). Rule 2's tangents join contacts of
 neighbouring angles, each picked from a coarse (``neighbour_voxel``) subsample with a ragged
-silhouette, so a straight face crossed obliquely (a diagonal grasp across a box's corner) can
-score like a face crossed square-on. The planner therefore re-measures the contacts of a grasp
-it is about to return on the raw points: the outline of the slab (its farthest point along the
-closing direction in each 2 mm band along z) within 10 mm either side of each contact, fitted
-by a line; μ = |dy/dz| of that line, and the grasp is dropped when the score this μ gives is
-below the antipodal floor.
+silhouette, and rule 1's cut test allows half a subsample voxel: a straight face crossed
+obliquely (a diagonal grasp across a box's corner) can score like a face crossed square-on,
+and a tilted view's contact on a top face short of the cut like a rim. The planner therefore
+re-measures the contacts of a grasp it is about to return on the raw points. Where the
+observed surface leaves the slab through its cut at a contact and runs on (raw points 3–10 mm
+beyond it along the closing direction, within 2.5 mm along z and 8 mm along x, outside the
+slab's depth range), the contact lies on that surface and its observed normal decides, as in
+rule 1. Otherwise it is a silhouette: the slab's outline (its farthest point
+along the closing direction in each 2 mm band of z) within 10 mm of the contact is fitted by a
+line, and μ = |dy/dz|. The grasp is dropped when the score either μ gives is below the
+antipodal floor.
 
 Implementation: one KD-tree query per call (K nearest within the slab's bounding radius on a
 ``neighbour_voxel`` subsample of the cloud), then per chunk of seeds dense tensors over
@@ -75,10 +80,16 @@ _MIN_TANGENT = 0.003  # shortest / longest contact-to-contact segment taken as a
 _MAX_TANGENT = 0.03
 
 
-#: Outline check: half the window along z fitted at each contact, the band width, the bands needed.
+#: Contact check: half the outline window along z, its band width, the bands a fit needs.
 OUTLINE_HALF_WINDOW = 0.010  # m, about half a finger pad
 OUTLINE_BIN = 0.002  # m, the sim camera's pixel pitch at 0.6 m
 OUTLINE_MIN_BINS = 4
+#: Contact check: raw points this far past a contact (m, along the closing direction), within
+#: the tolerances along z and x and outside the slab's depth range, show the surface leaving
+#: the slab through its cut and running on; this many are needed.
+RUNS_ON = (0.003, 0.010)
+RUNS_ON_TOLERANCE = (0.0025, 0.008)
+RUNS_ON_POINTS = 3
 
 
 def friction_score(mu: np.ndarray | float) -> np.ndarray:
@@ -89,46 +100,62 @@ def friction_score(mu: np.ndarray | float) -> np.ndarray:
 
 def outline_friction(
     points: np.ndarray,
+    normals: np.ndarray,
     center: np.ndarray,
     rotation: np.ndarray,
     depth: float,
     x_min: float,
     half_height: float,
 ) -> np.ndarray:
-    """Friction the two contacts of one parallel grasp need, from the observed outline.
+    """Friction the two contacts of one parallel grasp need, re-measured on raw points (the
+    contact check in the module docstring).
 
     Args:
         points: (P,3) observed points near the grasp (raw, not subsampled), metres.
+        normals: (P,3) unit outward normals at those points (e.g. their voxel's).
         center: (3,) grasp point; rotation: (3,3) columns approach x, closing y, finger z.
         depth: how far past the grasp point the slab reaches along x, metres.
         x_min: where the slab starts along x (negative: above the grasp point), metres.
         half_height: the finger's half extent along z, metres.
 
     Returns:
-        (2,) μ = |dy/dz| of the line fitted to the slab's outline (its farthest point along
-        ±y in each ``OUTLINE_BIN`` band of z) within ``OUTLINE_HALF_WINDOW`` of the +y and the
-        -y contact; NaN where fewer than ``OUTLINE_MIN_BINS`` bands hold points.
+        (2,) μ at the +y and the -y contact: tan of the angle between the observed normal and
+        the closing direction where the surface runs on past the contact (1e3 when it faces
+        away), else |dy/dz| of the line fitted to the slab's outline within
+        ``OUTLINE_HALF_WINDOW`` of it; NaN where the outline has fewer than
+        ``OUTLINE_MIN_BINS`` bands.
     """
-    loc = (np.asarray(points, np.float64) - np.asarray(center, np.float64)) @ np.asarray(
-        rotation, np.float64
-    )
-    loc = loc[(loc[:, 0] >= x_min) & (loc[:, 0] <= depth)]
+    rot = np.asarray(rotation, np.float64)
+    loc = (np.asarray(points, np.float64) - np.asarray(center, np.float64)) @ rot
+    nrm = np.asarray(normals, np.float64) @ rot
+    x, y_cl, z = loc[:, 0], loc[:, 1], loc[:, 2]
+    slab = (x >= x_min) & (x <= depth)
     mu = np.full(2, np.nan)
     for i, side in enumerate((1.0, -1.0)):
-        y, z = side * loc[:, 1], loc[:, 2]
-        band = np.abs(z) <= half_height
-        if not band.any():
+        y = side * y_cl
+        band = np.flatnonzero(slab & (np.abs(z) <= half_height))
+        if len(band) == 0:
             continue
-        z_contact = z[band][np.argmax(y[band])]
-        near = np.abs(z - z_contact) <= OUTLINE_HALF_WINDOW
+        c = band[np.argmax(y[band])]
+        past = y - y[c]
+        runs_on = (
+            (past > RUNS_ON[0])
+            & (past <= RUNS_ON[1])
+            & (np.abs(z - z[c]) <= RUNS_ON_TOLERANCE[0])
+            & (np.abs(x - x[c]) <= RUNS_ON_TOLERANCE[1])
+            & ~slab
+        )
+        if runs_on.sum() >= RUNS_ON_POINTS:
+            cos = side * nrm[c, 1]
+            mu[i] = np.sqrt(max(1.0 - cos**2, 0.0)) / cos if cos > 1e-3 else 1e3
+            continue
+        near = slab & (np.abs(z - z[c]) <= OUTLINE_HALF_WINDOW)
         yn, zn = y[near], z[near]
-        bins = np.floor((zn - z_contact) / OUTLINE_BIN).astype(np.int64)
+        bins = np.floor((zn - z[c]) / OUTLINE_BIN).astype(np.int64)
         order = np.lexsort((-yn, bins))  # per band, the farthest point first
         first = np.r_[True, np.diff(bins[order]) != 0]
-        if first.sum() < OUTLINE_MIN_BINS:
-            continue
-        slope = np.polyfit(zn[order][first], yn[order][first], 1)[0]
-        mu[i] = abs(slope)
+        if first.sum() >= OUTLINE_MIN_BINS:
+            mu[i] = abs(np.polyfit(zn[order][first], yn[order][first], 1)[0])
     return mu
 
 
