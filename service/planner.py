@@ -30,8 +30,8 @@ from multigrasp.models.representation.analytic import (
     RUNS_ON,
     RUNS_ON_TOLERANCE,
     AnalyticRepresentation,
+    contact_friction,
     friction_score,
-    outline_friction,
 )
 from multigrasp.models.representation.base import Representation, grasp_rotation
 from multigrasp.service import collision
@@ -326,8 +326,8 @@ class Planner:
         free, centers = grasps.take(order), centers[order]
         clock.lap("collision")
         accepted: list[int] = []
-        # the antipodal floor again, on the raw outline, for grasps about to be returned
-        outline = opts.mode == "exploit" and opts.min_antipodal > 0
+        # the antipodal floor again, on contacts re-measured on the raw points (exploit only)
+        check_contacts = opts.mode == "exploit" and opts.min_antipodal > 0
         budget = opts.top_k - (len(kept) if kept is not None else 0)
         near_t = [] if kept is None else list(kept.translation)
         near_R = [] if kept is None else list(kept.rotation)
@@ -348,7 +348,9 @@ class Planner:
                 if _suppressed(free.translation[j], free.rotation[j], near_t, near_R):
                     continue
                 clock.lap("nms")
-                if outline and not self._outline_holds(cs.scene, free, j, opts.min_antipodal):
+                if check_contacts and not self._contacts_hold(
+                    cs.scene, free, j, opts.min_antipodal
+                ):
                     clock.lap("verify")
                     continue
                 if collision.verify_one(cs, posed, int(i), approach[i], opts.approach_distance):
@@ -363,8 +365,8 @@ class Planner:
         clock.lap("nms")
         return result
 
-    def _outline_holds(self, scene, grasps: GraspArray, j: int, floor: float) -> bool:
-        """Grasp j's contacts, re-measured on the raw points (``outline_friction``: the
+    def _contacts_hold(self, scene, grasps: GraspArray, j: int, floor: float) -> bool:
+        """Grasp j's contacts, re-measured on the raw points (``contact_friction``: the
         observed normal where the surface runs on past a contact, else the outline's slope),
         score at least ``floor``; a side too sparsely observed to fit keeps its
         representation score."""
@@ -378,7 +380,7 @@ class Planner:
         voxels = np.asarray(scene.tree.query_ball_point(t, reach + scene.voxel_size), np.int64)
         voxels = voxels[~scene.on_plane[voxels]]  # the support is not a contact
         raw = scene.raw_indices_in_voxels(voxels)
-        mu = outline_friction(
+        mu = contact_friction(
             scene.raw_points[raw],
             scene.normals[scene.raw_voxel[raw]],
             t,

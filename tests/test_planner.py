@@ -201,7 +201,7 @@ def _placed(meshes: list[trimesh.Trimesh], xy: list[tuple[float, float]]):
     return scene, scene.render(np.random.default_rng(0))
 
 
-def test_exploit_drops_grasps_whose_raw_outline_is_below_the_floor(planner: Planner):
+def test_exploit_drops_grasps_whose_raw_contacts_are_below_the_floor(planner: Planner):
     """Exploit re-measures each returned grasp's contacts on the raw outline and keeps only
     those scoring at least min_antipodal; a 9 cm box (diagonal grasps across its corners)
     has grasps the check drops, and min_antipodal=0 turns it off."""
@@ -211,13 +211,13 @@ def test_exploit_drops_grasps_whose_raw_outline_is_below_the_floor(planner: Plan
               max_candidates=2000, candidates_per_seed=4)  # fmt: skip
 
     def holds(grasps, floor):
-        return [planner._outline_holds(scene, grasps, j, floor) for j in range(len(grasps))]
+        return [planner._contacts_hold(scene, grasps, j, floor) for j in range(len(grasps))]
 
     kept = planner.plan(cloud.points, **kw).grasps
     assert len(kept) > 0 and all(holds(kept, MIN_ANTIPODAL))
     # without the check, the representation's floor alone lets some of them through
     unchecked = Planner()
-    unchecked._outline_holds = lambda *args: True
+    unchecked._contacts_hold = lambda *args: True
     assert not all(holds(unchecked.plan(cloud.points, **kw).grasps, MIN_ANTIPODAL))
     off = planner.plan(cloud.points, min_antipodal=0.0, **kw).grasps
     assert not all(holds(off, MIN_ANTIPODAL))

@@ -12,9 +12,9 @@ from multigrasp.models.representation import (
     NUM_ANGLES,
     AnalyticRepresentation,
     Representation,
+    contact_friction,
     friction_score,
     grasp_rotation,
-    outline_friction,
 )
 
 TOP = np.array([0.0, 0.0, 1.0])
@@ -275,29 +275,29 @@ def _face_outline_points(angle: float, pitch: float = 0.002) -> np.ndarray:
 
 
 @pytest.mark.parametrize("angle", [0.0, np.deg2rad(30.0), np.deg2rad(58.0)])
-def test_outline_friction_is_the_slope_of_the_face_at_the_contact(angle):
+def test_contact_friction_is_the_slope_of_the_face_at_the_contact(angle):
     """A straight face crossed at angle φ to its normal needs μ = tan φ at that contact."""
     pts = _face_outline_points(angle)
     up = np.broadcast_to([-1.0, 0.0, 0.0], pts.shape)  # the top face looks back at the camera
-    mu = outline_friction(pts, up, np.zeros(3), np.eye(3), 0.02, -0.01, 0.01)
+    mu = contact_friction(pts, up, np.zeros(3), np.eye(3), 0.02, -0.01, 0.01)
     assert mu[0] == pytest.approx(np.tan(angle), abs=0.08)
     assert friction_score(mu[0]) == pytest.approx(friction_score(np.tan(angle)), abs=0.08)
 
 
-def test_outline_friction_of_a_round_silhouette_is_small_and_unknown_without_points():
+def test_contact_friction_of_a_round_silhouette_is_small_and_unknown_without_points():
     t = np.linspace(0.0, 2 * np.pi, 400, endpoint=False)
     circle = 0.03 * np.column_stack([np.zeros_like(t), np.cos(t), np.sin(t)])
     circle[:, 0] = 0.005
     out = circle * (0.0, 1.0, 1.0) / 0.03  # outward normals of the cylinder
-    mu = outline_friction(circle, out, np.zeros(3), np.eye(3), 0.02, -0.01, 0.01)
+    mu = contact_friction(circle, out, np.zeros(3), np.eye(3), 0.02, -0.01, 0.01)
     assert np.all(mu < 0.15)  # the apex of a 3 cm cylinder, both sides
-    few = outline_friction(circle[::100], out[::100], np.zeros(3), np.eye(3), 0.02, -0.01, 0.01)
+    few = contact_friction(circle[::100], out[::100], np.zeros(3), np.eye(3), 0.02, -0.01, 0.01)
     assert np.isnan(few).all()
     above = circle + (0.05, 0.0, 0.0)  # beyond the slab's depth: nothing to close on
-    assert np.isnan(outline_friction(above, out, np.zeros(3), np.eye(3), 0.02, -0.01, 0.01)).all()
+    assert np.isnan(contact_friction(above, out, np.zeros(3), np.eye(3), 0.02, -0.01, 0.01)).all()
 
 
-def test_outline_friction_takes_the_normal_of_a_surface_that_runs_on_past_the_contact():
+def test_contact_friction_takes_the_normal_of_a_surface_that_runs_on_past_the_contact():
     """A tilted view through a top face: the face leaves the slab at its depth cut and runs
     on, so the contact is on the face and needs μ = cot α for a face at α to the approach
     (a rim would have been judged by its outline, which here is straight: μ = 0)."""
@@ -306,5 +306,5 @@ def test_outline_friction_takes_the_normal_of_a_surface_that_runs_on_past_the_co
     u, v = u.ravel(), v.ravel()
     pts = np.column_stack([u * np.sin(alpha), u * np.cos(alpha), v])
     nrm = np.broadcast_to([-np.cos(alpha), np.sin(alpha), 0.0], pts.shape)
-    mu = outline_friction(pts, nrm, np.zeros(3), np.eye(3), 0.02, -0.01, 0.01)
+    mu = contact_friction(pts, nrm, np.zeros(3), np.eye(3), 0.02, -0.01, 0.01)
     assert mu[0] == pytest.approx(1.0 / np.tan(alpha), rel=0.02)

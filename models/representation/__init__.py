@@ -1,6 +1,6 @@
 """multigrasp.models.representation: circular antipodal representation models (DESIGN §5)."""
 
-from .analytic import AnalyticRepresentation, friction_score, outline_friction
+from .analytic import AnalyticRepresentation, contact_friction, friction_score
 from .base import DEPTHS, NUM_ANGLES, Representation, grasp_angles, grasp_rotation
 
 __all__ = [
@@ -8,8 +8,8 @@ __all__ = [
     "NUM_ANGLES",
     "AnalyticRepresentation",
     "Representation",
-    "grasp_angles",
+    "contact_friction",
     "friction_score",
+    "grasp_angles",
     "grasp_rotation",
-    "outline_friction",
 ]

@@ -37,7 +37,7 @@ although the unseen side below it is graspable. For each contact:
    across the closing line or a round silhouette scores high. With neither side usable the
    contact gets ``unknown_mu``.
 
-Contact check (exploit mode, ``outline_friction``). Rule 2's tangents join contacts of
+Contact check (exploit mode, ``contact_friction``). Rule 2's tangents join contacts of
 neighbouring angles, each picked from a coarse (``neighbour_voxel``) subsample with a ragged
 silhouette, and rule 1's cut test allows half a subsample voxel: a straight face crossed
 obliquely (a diagonal grasp across a box's corner) can score like a face crossed square-on,
@@ -98,7 +98,7 @@ def friction_score(mu: np.ndarray | float) -> np.ndarray:
     return np.clip(1.1 - np.maximum(mu, 0.1), 0.0, 1.0)
 
 
-def outline_friction(
+def contact_friction(
     points: np.ndarray,
     normals: np.ndarray,
     center: np.ndarray,
