@@ -237,3 +237,23 @@ def test_on_policy_collection_has_its_own_ids_and_resumes(tmp_path, capsys):
     args = ["sim", "collect", "--trials", "1", "--out", str(db), "--weights", str(tmp_path)]
     assert main(args) == 2  # --weights only with --policy model
     assert "--weights needs --policy model" in capsys.readouterr().err
+
+
+def test_active_collection_has_its_own_ids_and_resumes(tmp_path, capsys):
+    """``--policy uncertain``: exploration with each seed's type drawn by the shipped model's
+    uncertainty; its trial ids name the policy, a rerun writes nothing (the draws are seeded
+    per attempt), and it needs a loadable checkpoint."""
+    db = tmp_path / "active.db"
+    stats = collect(str(db), 2, seed=SEED, workers=1, progress=False, policy="uncertain")
+    assert stats.written == 2
+    with TrialStore(db) as s:
+        t = s.read("inspire")
+    for tid, meta in zip(t.trial_id, t.metadata, strict=True):
+        assert json.loads(meta)["policy"] == "explore-uncertain"
+        assert "-builtin-explore-uncertain-s1-" in tid
+    before = _rows(db)
+    again = collect(str(db), 2, seed=SEED, workers=1, progress=False, policy="uncertain")
+    assert again.written == 0 and _rows(db) == before
+    args = ["sim", "collect", "--trials", "1", "--out", str(db), "--policy", "uncertain"]
+    assert main([*args, "--weights", str(tmp_path)]) == 2  # no inspire/ checkpoint there
+    assert "checkpoint directory" in capsys.readouterr().err
