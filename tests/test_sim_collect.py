@@ -210,25 +210,31 @@ def test_same_seed_same_outcomes():
     assert {k: a[k] for k in keys} == {k: b[k] for k in keys}
 
 
-def test_on_policy_collection_has_its_own_ids_and_resumes(tmp_path, capsys):
-    """``--policy model``: the shipped model ranks, one of its top 5 is executed; its trial ids
-    name the policy (so they never collide with an exploration run), and a rerun writes
-    nothing (the draw among the top 5 is seeded per attempt)."""
-    db = tmp_path / "onpolicy.db"
-    stats = collect(str(db), 2, seed=SEED, workers=1, progress=False, policy="model")
+def _assert_own_ids_and_resume(db, policy: str, stored: str) -> None:
+    """Two trials of ``collect(policy=...)`` carry the policy's stored name in their metadata
+    and ids (so they never collide with an exploration run); a rerun writes nothing."""
+    stats = collect(str(db), 2, seed=SEED, workers=1, progress=False, policy=policy)
     assert stats.written == 2
     with TrialStore(db) as s:
         t = s.read("inspire")
     for tid, meta in zip(t.trial_id, t.metadata, strict=True):
         m = json.loads(meta)
-        assert m["policy"] == "model-sample"
+        assert m["policy"] == stored
         assert tid == trial_id(
             "inspire", "builtin", SEED, m["scene_index"], m["trial"], m["policy"]
         )
-        assert "-builtin-model-sample-s1-" in tid
+        assert f"-builtin-{stored}-s1-" in tid
     before = _rows(db)
-    again = collect(str(db), 2, seed=SEED, workers=1, progress=False, policy="model")
+    again = collect(str(db), 2, seed=SEED, workers=1, progress=False, policy=policy)
     assert again.written == 0 and _rows(db) == before
+
+
+def test_on_policy_collection_has_its_own_ids_and_resumes(tmp_path, capsys):
+    """``--policy model``: the shipped model ranks, one of its top 5 is executed; its trial ids
+    name the policy (so they never collide with an exploration run), and a rerun writes
+    nothing (the draw among the top 5 is seeded per attempt)."""
+    db = tmp_path / "onpolicy.db"
+    _assert_own_ids_and_resume(db, "model", "model-sample")
     with pytest.raises(ValueError, match="unknown collection policy"):
         collect(str(db), 1, seed=SEED, workers=1, progress=False, policy="random")
     args = ["sim", "collect", "--trials", "1", "--out", str(db), "--policy", "model"]
@@ -244,16 +250,7 @@ def test_active_collection_has_its_own_ids_and_resumes(tmp_path, capsys):
     uncertainty; its trial ids name the policy, a rerun writes nothing (the draws are seeded
     per attempt), and it needs a loadable checkpoint."""
     db = tmp_path / "active.db"
-    stats = collect(str(db), 2, seed=SEED, workers=1, progress=False, policy="uncertain")
-    assert stats.written == 2
-    with TrialStore(db) as s:
-        t = s.read("inspire")
-    for tid, meta in zip(t.trial_id, t.metadata, strict=True):
-        assert json.loads(meta)["policy"] == "explore-uncertain"
-        assert "-builtin-explore-uncertain-s1-" in tid
-    before = _rows(db)
-    again = collect(str(db), 2, seed=SEED, workers=1, progress=False, policy="uncertain")
-    assert again.written == 0 and _rows(db) == before
+    _assert_own_ids_and_resume(db, "uncertain", "explore-uncertain")
     args = ["sim", "collect", "--trials", "1", "--out", str(db), "--policy", "uncertain"]
     assert main([*args, "--weights", str(tmp_path)]) == 2  # no inspire/ checkpoint there
     assert "checkpoint directory" in capsys.readouterr().err
