@@ -11,6 +11,8 @@ import numpy as np
 
 from multigrasp.errors import MultigraspError
 
+_OBJECTS_HELP = "'builtin' or a folder of meshes (OBJ, STL, PLY, OFF, GLB, glTF) and URDFs"
+
 
 def _floats(text: str, n: int, what: str) -> list[float]:
     vals = [float(v) for v in text.replace(",", " ").split()]
@@ -108,7 +110,7 @@ def _add_sim_commands(sub) -> None:
     col.add_argument("--seed", type=int, default=0, help="run seed (same seed, same trials)")
     col.add_argument("--out", required=True, help="SQLite trial store, e.g. trials.db")
     col.add_argument("--hand", default="inspire", help="shipped hand profile")
-    col.add_argument("--objects", default="builtin", help="'builtin' or a folder of OBJ/URDF")
+    col.add_argument("--objects", default="builtin", help=_OBJECTS_HELP)
     col.add_argument("--workers", type=int, default=2, help="processes clearing plates")
     col.add_argument(
         "--policy",
@@ -129,7 +131,7 @@ def _add_sim_commands(sub) -> None:
 
     ben = ssub.add_parser("bench", help="clear N plates with a policy and report success")
     ben.add_argument("--policy", choices=["model", "explore", "two-finger"], default="model")
-    ben.add_argument("--objects", default="builtin", help="'builtin' or a folder of OBJ/URDF")
+    ben.add_argument("--objects", default="builtin", help=_OBJECTS_HELP)
     ben.add_argument("--scenes", type=int, default=10, help="plates to clear")
     ben.add_argument("--seed", type=int, default=0)
     ben.add_argument("--workers", type=int, default=2, help="processes clearing plates")

@@ -194,7 +194,7 @@ def collect(
         trials: N, the run's trial count to reach.
         seed: the run's seed (plate i's scene comes from ``plate_seed(seed, i)``).
         hand: shipped hand profile executing the policy.
-        objects: ``"builtin"`` or a folder of OBJ/URDF meshes.
+        objects: ``"builtin"`` or a folder of mesh files and URDFs.
         workers: processes clearing plates (1: in this process).
         progress: show a tqdm bar (trials/s, running success).
         on_trial: called after each trial is handled with (trial, created) (tests use it to

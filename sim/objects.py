@@ -12,6 +12,7 @@ the same object, vertex for vertex.
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -500,7 +501,7 @@ def stable_poses(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
 # ---------------------------------------------------------------------------------------------
 # loading
 
-_MESH_SUFFIXES = (".obj", ".stl", ".ply")
+_MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
 
 
 def _resolve(uri: str, base: Path) -> Path:
@@ -598,7 +599,8 @@ def load_objects(
     size_range: tuple[float, float] | None = (MIN_SIZE, 0.36),
     skipped: list[tuple[Path, str]] | None = None,
 ) -> list[SimObject]:
-    """Load every ``*.urdf``, ``*.obj``, ``*.stl`` and ``*.ply`` under ``folder`` (recursively).
+    """Load every ``*.urdf`` and mesh file (``*.obj``, ``*.stl``, ``*.ply``, ``*.off``, ``*.glb``,
+    ``*.gltf``) under ``folder`` (recursively).
 
     Mesh files referenced by a URDF are loaded through it (collision geometry, ``scale``,
     ``<origin>``) and not again on their own. Files are taken in sorted path order. A file
@@ -616,31 +618,46 @@ def load_objects(
         skipped: if given, (path, reason) of every file skipped is appended.
 
     Returns:
-        One ``SimObject`` per usable file, category ``"loaded"``, named by file stem, centred
-        on its centre of mass. Non-watertight meshes keep their surface but take mass from
-        their hull.
+        One ``SimObject`` per usable file, category ``"loaded"``, named by file stem (by its
+        path under ``folder`` without the suffix where stems repeat, as in a YCB tree of
+        ``*/google_16k/textured.obj``), centred on its centre of mass. Non-watertight meshes
+        keep their surface but take mass from their hull.
     """
     folder = Path(folder)
     files = sorted(p for p in folder.rglob("*") if p.is_file())
     objects: list[SimObject] = []
     used: set[Path] = set()
-    urdfs = [p for p in files if p.suffix.lower() == ".urdf"]
-    for p in urdfs:
+    geometry: dict[Path, tuple[trimesh.Trimesh, float | None]] = {}
+    for p in (p for p in files if p.suffix.lower() == ".urdf"):
         try:
             mesh, mass, refs = _urdf_geometry(p)
             used.update(refs)
-            objects.append(_loaded(mesh, p.stem, mass, density, friction, size_range))
+            geometry[p] = (mesh, mass)
         except (ValueError, OSError, ET.ParseError) as exc:
             if skipped is not None:
                 skipped.append((p, str(exc)))
-    for p in files:
-        if p.suffix.lower() in _MESH_SUFFIXES and p.resolve() not in used:
-            try:
-                objects.append(_loaded(_load_mesh(p), p.stem, None, density, friction, size_range))
-            except (ValueError, OSError) as exc:
-                if skipped is not None:
-                    skipped.append((p, str(exc)))
+    meshes = [p for p in files if p.suffix.lower() in _MESH_SUFFIXES and p.resolve() not in used]
+    name = _names(folder, [*geometry, *meshes])
+    for p in [*geometry, *meshes]:
+        try:
+            mesh, mass = geometry[p] if p in geometry else (_load_mesh(p), None)
+            objects.append(_loaded(mesh, name[p], mass, density, friction, size_range))
+        except (ValueError, OSError) as exc:
+            if skipped is not None:
+                skipped.append((p, str(exc)))
     return objects
+
+
+def _names(folder: Path, files: list[Path]) -> dict[Path, str]:
+    """Object name per file: its stem; where stems repeat, its path under ``folder`` without
+    the suffix; where even those repeat (``a.obj`` beside ``a.stl``), with it."""
+    rel = {p: p.relative_to(folder).as_posix() for p in files}
+    bare = {p: r[: len(r) - len(p.suffix)] for p, r in rel.items()}
+    stems, bares = Counter(p.stem for p in files), Counter(bare.values())
+    return {
+        p: p.stem if stems[p.stem] == 1 else (bare[p] if bares[bare[p]] == 1 else rel[p])
+        for p in files
+    }
 
 
 def _collision_parts(mesh: trimesh.Trimesh, hull: trimesh.Trimesh) -> list[trimesh.Trimesh]:

@@ -120,6 +120,32 @@ def test_load_objects_from_obj_and_urdf(tmp_path):
     assert objs["block"].mesh.is_watertight and objs["can"].mesh.is_watertight
 
 
+def test_load_objects_reads_glb_and_off_and_names_repeated_stems_by_path(tmp_path):
+    # a YCB-like tree: every object is */google_16k/textured.obj; one also as an STL
+    for name, mesh in (
+        ("002_can", trimesh.creation.cylinder(radius=0.03, height=0.1)),
+        ("003_box", trimesh.creation.box((0.05, 0.06, 0.07))),
+    ):
+        (tmp_path / name / "google_16k").mkdir(parents=True)
+        mesh.export(tmp_path / name / "google_16k" / "textured.obj")
+    trimesh.creation.cylinder(radius=0.03, height=0.1).export(
+        tmp_path / "002_can" / "google_16k" / "textured.stl"
+    )
+    trimesh.creation.box((0.04, 0.05, 0.06)).export(tmp_path / "crate.glb")
+    trimesh.creation.icosphere(radius=0.03).export(tmp_path / "ball.off")
+    objs = {o.name: o for o in load_objects(tmp_path)}
+    assert sorted(objs) == [
+        "002_can/google_16k/textured.obj",
+        "002_can/google_16k/textured.stl",
+        "003_box/google_16k/textured",
+        "ball",
+        "crate",
+    ]
+    assert np.allclose(sorted(objs["crate"].mesh.extents), [0.04, 0.05, 0.06])
+    assert objs["ball"].mesh.extents == pytest.approx([0.06] * 3, rel=1e-3)
+    assert np.allclose(sorted(objs["003_box/google_16k/textured"].mesh.extents), [0.05, 0.06, 0.07])
+
+
 def test_load_objects_reads_units_and_skips_what_cannot_be_an_object(tmp_path):
     trimesh.creation.box(extents=(60.0, 40.0, 30.0)).export(tmp_path / "box_mm.obj")
     trimesh.creation.box(extents=(15.0, 4.0, 3.0)).export(tmp_path / "bar_cm.obj")
