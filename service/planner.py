@@ -209,14 +209,16 @@ class Planner:
             workspace = Workspace.from_bounds(workspace.get("min"), workspace.get("max"))
         scene = preprocess(points, camera_pose=opts.camera_pose, workspace=workspace, rng=rng)
         clock.lap("preprocess")
-        grasps, decision, parts, cells, scores = self._candidates(scene, hand, opts, rng, clock)
+        grasps, decision, parts, cells, scores, centroids = self._candidates(
+            scene, hand, opts, rng, clock
+        )
         num_candidates = len(grasps)
         if opts.collision_check and len(grasps):
             cs = collision.build_collision_scene(scene)
             grasps = self._collision(cs, hand, grasps, opts, clock)
             if len(grasps) < opts.top_k and opts.mode == "exploit":
                 grasps, more = self._second_pass(
-                    cs, hand, grasps, parts, cells, scores, opts, clock
+                    cs, hand, grasps, parts, cells, scores, centroids, opts, clock
                 )
                 num_candidates += more
         else:
@@ -281,9 +283,16 @@ class Planner:
             for i, s in enumerate(scores)
         ]
         _lap(clock, "decision")
-        grasps = _best(_candidates(parts, cells, scores, hand, opts.approach_distance), opts)
+        grasps = _candidates(parts, cells, scores, hand, opts.approach_distance)
+        # exploit only: explore is the paper's policy, and the shipped trials were collected so
+        centroids = (
+            segment_centroids(scene, parts[0].rep.seed_index) if opts.mode == "exploit" else None
+        )
+        if centroids is not None:
+            grasps = thumb_side(grasps, centroids)
+        grasps = _best(grasps, opts)
         _lap(clock, "candidates")
-        return grasps, decision, parts, cells, scores
+        return grasps, decision, parts, cells, scores, centroids
 
     def _represent(self, scene: SceneCloud, seeds, augment: int, rng) -> list[_Part]:
         parts = [
@@ -391,7 +400,7 @@ class Planner:
         )
         return not bool(np.any(friction_score(mu[np.isfinite(mu)]) < floor))
 
-    def _second_pass(self, cs, hand, first, parts, cells, scores, opts, clock):
+    def _second_pass(self, cs, hand, first, parts, cells, scores, centroids, opts, clock):
         """(grasps, candidates checked): the first pass's collision-free grasps topped up from
         the seeds' next cells. Each seed's best cell collided (a flat object on the table, a
         crowded corner), but its other angles, depths and types may not. Not in explore mode:
@@ -399,7 +408,7 @@ class Planner:
         more = _candidates(
             parts, _next_cells(scores, cells, opts), scores, hand, opts.approach_distance
         )
-        more = _best(more, opts)
+        more = _best(thumb_side(more, centroids), opts)
         if len(more) == 0:
             return first, 0
         grasps = GraspArray.concatenate(
@@ -571,26 +580,81 @@ def type_prior(hand: Hand, widths: np.ndarray, depth_index: np.ndarray, num_dept
     return (1.0 - 0.05 * dist).astype(np.float32)
 
 
+def segment_centroids(scene: SceneCloud, seed_index: np.ndarray) -> np.ndarray:
+    """(M,3) float64 centroid (m, cloud frame) of each seed's object segment
+    (``preprocess.object_segments``); NaN for a seed on no segment (the table, a stray)."""
+    labels = object_segments(scene)
+    seg = labels[seed_index]
+    out = np.full((len(seed_index), 3), np.nan)
+    obj = labels >= 0
+    if not obj.any():
+        return out
+    lab, pts = labels[obj], scene.points[obj].astype(np.float64)
+    centroid = np.stack([np.bincount(lab, pts[:, k]) for k in range(3)], 1)
+    centroid /= np.maximum(np.bincount(lab), 1)[:, None]  # strays that joined others: empty
+    out[seg >= 0] = centroid[seg[seg >= 0]]
+    return out
+
+
 def centroid_weight(scene: SceneCloud, seed_index: np.ndarray, scale: float) -> np.ndarray:
     """(M,) float32 ranking weight 1 / (1 + (d / scale)^2) of the seeds (indices into
     ``scene.points``), d (m) the distance from the seed to the centroid of its segment
     (``preprocess.object_segments``), horizontal when the up direction is known (the camera
     pose's gravity, else the support plane's normal): the lever arm gravity acts on."""
-    labels = object_segments(scene)
-    seg = labels[seed_index]
-    obj = labels >= 0
-    if not obj.any():
-        return np.ones(len(seed_index), np.float32)
-    lab, pts = labels[obj], scene.points[obj].astype(np.float64)
-    centroid = np.stack([np.bincount(lab, pts[:, k]) for k in range(3)], 1)
-    centroid /= np.maximum(np.bincount(lab), 1)[:, None]  # strays that joined others: empty
-    offset = centroid[np.maximum(seg, 0)] - scene.points[seed_index]
+    centroid = segment_centroids(scene, seed_index)
+    on = np.isfinite(centroid[:, 0])
+    offset = np.where(on[:, None], centroid - scene.points[seed_index], 0.0)
     up = scene.up if scene.up is not None else (None if scene.plane is None else scene.plane[:3])
     if up is not None:
         up = np.asarray(up, np.float64) / np.linalg.norm(up)
         offset -= (offset @ up)[:, None] * up
-    d = np.where(seg >= 0, np.linalg.norm(offset, axis=1), 0.0)
+    d = np.linalg.norm(offset, axis=1)
     return (1.0 / (1.0 + (d / scale) ** 2)).astype(np.float32)
+
+
+#: Half a turn about the grasp's approach axis (x): the same parallel grasp, thumb side swapped.
+_TWIN = np.diag([1.0, -1.0, -1.0])
+
+
+def thumb_side(grasps: GraspArray, centroids: np.ndarray) -> GraspArray:
+    """Each grasp, or its twin, whichever holds the object's centroid on the thumb's side of
+    the grasp plane.
+
+    A grasp turned by π about its approach axis is the same parallel grasp (contacts, closing
+    line, width, depth) with the thumb on the other contact, and the hand's palm across the
+    grasp plane. An asymmetric hand holds an object whose mass lies toward its thumb's base
+    (into the web between thumb and fingers) and drops one whose mass hangs off the far edge
+    of the palm, outside the hand (README, "Thumb side", has the measurements). The thumb's
+    side is where the wrist frame's +y points (DESIGN §4); the grasp plane holds the approach
+    and the closing line, and the centroid's side of it is what the twin changes.
+
+    Args:
+        grasps: K candidates, cloud frame; ``seed`` indexes ``centroids``.
+        centroids: (M,3) segment centroid of each seed (m), NaN where unknown (kept as is).
+
+    Returns:
+        The grasps, the flipped ones with rotation, wrist and pre-grasp turned (postures,
+        scores and features unchanged: the decision model scores the parallel grasp's cell).
+    """
+    if len(grasps) == 0:
+        return grasps
+    # which side of the grasp plane (approach and closing line) holds the centroid, and which
+    # the thumb's base: the twin mirrors both across the plane
+    normal = grasps.rotation[:, :, 2].astype(np.float64)
+    off = np.einsum("kj,kj->k", centroids[grasps.seed] - grasps.translation, normal)
+    thumb = np.einsum("kj,kj->k", grasps.wrist[:, :3, 1], normal)
+    flip = np.flatnonzero(np.isfinite(off) & (off * thumb < 0.0))
+    if len(flip) == 0:
+        return grasps
+    R = grasps.rotation[flip].astype(np.float64)
+    t = grasps.translation[flip].astype(np.float64)
+    # the rigid motion taking the grasp frame to its twin's, applied to the hand's poses
+    turn = frame_pose(R @ _TWIN, t) @ np.linalg.inv(frame_pose(R, t))
+    out = grasps.take(np.arange(len(grasps)))
+    out.rotation[flip] = (R @ _TWIN).astype(out.rotation.dtype)
+    out.wrist[flip] = turn @ out.wrist[flip]
+    out.pregrasp[flip] = turn @ out.pregrasp[flip]
+    return out
 
 
 def _in_approach_cone(scene: SceneCloud, rep: Representation, max_angle: float) -> np.ndarray:
@@ -817,4 +881,12 @@ def _empty(hand: Hand, rep: Representation) -> GraspArray:
     )
 
 
-__all__ = ["Planner", "PlanOptions", "PlanResult", "centroid_weight", "type_prior"]
+__all__ = [
+    "Planner",
+    "PlanOptions",
+    "PlanResult",
+    "centroid_weight",
+    "segment_centroids",
+    "thumb_side",
+    "type_prior",
+]

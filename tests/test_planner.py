@@ -17,7 +17,13 @@ from multigrasp.errors import (
 )
 from multigrasp.service import collision
 from multigrasp.service.cli import main as cli_main
-from multigrasp.service.planner import MIN_ANTIPODAL, MIN_SCORE, Planner, centroid_weight
+from multigrasp.service.planner import (
+    MIN_ANTIPODAL,
+    MIN_SCORE,
+    Planner,
+    centroid_weight,
+    thumb_side,
+)
 from multigrasp.service.preprocess import object_segments, preprocess, select_seeds
 from multigrasp.service.response import plan_response
 from multigrasp.sim.camera import SIM_STREAM, DepthCamera
@@ -221,6 +227,65 @@ def test_exploit_drops_grasps_whose_raw_contacts_are_below_the_floor(planner: Pl
     assert not all(holds(unchecked.plan(cloud.points, **kw).grasps, MIN_ANTIPODAL))
     off = planner.plan(cloud.points, min_antipodal=0.0, **kw).grasps
     assert not all(holds(off, MIN_ANTIPODAL))
+
+
+def test_thumb_side_turns_a_grasp_to_its_twin_when_the_centroid_is_across_the_palm(
+    planner: Planner,
+):
+    """The twin is the same parallel grasp (approach, closing line, contacts swapped), and
+    afterwards every known centroid lies on the thumb's side of the grasp plane (where the
+    wrist's +y points); grasps already so, or with no centroid, are kept."""
+    _, cloud = _placed([trimesh.creation.box(extents=(0.05, 0.06, 0.07))], [(0.0, 0.0)])
+    g = planner.plan(cloud.points, camera_pose=cloud.camera_pose, mode="explore", seed=0).grasps
+    _, first = np.unique(g.seed, return_index=True)  # one grasp per seed: one centroid each
+    g = g.take(np.sort(first))
+    assert len(g) >= 6
+    side = np.where(np.arange(len(g)) % 3 == 0, 0.03, -0.03)  # toward / away from the thumb
+    centroids = np.full((int(g.seed.max()) + 1, 3), np.nan)
+    centroids[g.seed] = g.translation + side[:, None] * g.wrist[:, :3, 1]
+    unknown = np.arange(len(g)) % 3 == 2
+    centroids[g.seed[unknown]] = np.nan
+    out = thumb_side(g, centroids)
+    flipped = np.arange(len(g)) % 3 == 1
+    for name in ("rotation", "wrist", "pregrasp"):
+        assert np.array_equal(getattr(out, name)[~flipped], getattr(g, name)[~flipped])
+    assert np.array_equal(out.translation, g.translation) and np.array_equal(out.q_grasp, g.q_grasp)
+    R0, R1 = g.rotation[flipped], out.rotation[flipped]
+    assert np.allclose(R1[:, :, 0], R0[:, :, 0], atol=1e-6)  # same approach
+    assert np.allclose(R1[:, :, 1:], -R0[:, :, 1:], atol=1e-6)  # half a turn about it
+    assert np.allclose(np.linalg.det(R1), 1.0, atol=1e-5)
+    # the thumb now sits where the fingers closed before, and the other way round
+    hand = planner.plan(cloud.points, mode="explore", seed=0, top_k=1).hand
+
+    def contacts(grasps):
+        thumb, fingers = hand.contact_points(grasps.q_preshape, grasps.type_index)
+        w = grasps.wrist.astype(np.float64)
+        return [np.einsum("kij,kj->ki", w[:, :3, :3], p) + w[:, :3, 3] for p in (thumb, fingers)]
+
+    (t0, f0), (t1, f1) = contacts(g.take(flipped)), contacts(out.take(flipped))
+    assert np.allclose(t1, f0, atol=1e-4) and np.allclose(f1, t0, atol=1e-4)
+    assert np.allclose(out.pregrasp[:, :3, 3] - out.wrist[:, :3, 3],
+                       g.pregrasp[:, :3, 3] - g.wrist[:, :3, 3], atol=1e-6)  # fmt: skip
+    known = ~unknown
+    normal = out.rotation[known, :, 2]
+    off = np.einsum("kj,kj->k", centroids[g.seed[known]] - g.translation[known], normal)
+    thumb = np.einsum("kj,kj->k", out.wrist[known, :3, 1], normal)
+    assert (off * thumb > 0).all()  # centroid and thumb base on one side of the grasp plane
+
+
+def test_exploit_grasps_hold_the_object_on_the_thumb_side(planner: Planner):
+    """A 9 cm jar: every returned grasp has the jar's axis on the thumb's side of the grasp
+    plane (the segment centroid of a partial view sits up to ~1 cm off the true axis)."""
+    jar = trimesh.creation.cylinder(radius=0.045, height=0.09, sections=48)
+    _, cloud = _placed([jar], [(0.0, 0.0)])
+    g = planner.plan(cloud.points, camera_pose=cloud.camera_pose, seed=0, top_k=10,
+                     min_score=0.0).grasps  # fmt: skip
+    assert len(g) >= 5
+    axis = np.linalg.inv(cloud.camera_pose) @ np.array([0.0, 0.0, 0.045, 1.0])
+    normal = g.rotation[:, :, 2]
+    off = np.einsum("kj,kj->k", axis[:3] - g.translation, normal)
+    thumb = np.sign(np.einsum("kj,kj->k", g.wrist[:, :3, 1], normal))
+    assert (off * thumb > -0.01).all()
 
 
 def test_object_segments_split_separate_objects():
