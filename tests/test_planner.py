@@ -443,7 +443,7 @@ def test_second_pass_when_the_best_cells_collide(planner: Planner, monkeypatch):
     collision, other cells of the same seeds get a second pass: more valid, distinct grasps."""
     import multigrasp.service.planner as planner_module
 
-    _, cloud = _scene(5, 6)
+    _, cloud = _scene(6, 8)
     kw = dict(camera_pose=cloud.camera_pose, seed=0, num_seeds=256, top_k=100, max_candidates=60)
     two = planner.plan(cloud.points, **kw)
     with monkeypatch.context() as m:
