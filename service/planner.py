@@ -271,8 +271,14 @@ class Planner:
             )
             for p, ok in zip(parts, cone, strict=True)
         ]
-        if opts.mode == "exploit" and opts.centroid_scale > 0:
-            weight = centroid_weight(scene, parts[0].rep.seed_index, opts.centroid_scale)
+        # exploit only: explore is the paper's policy (and how the shipped trials were collected)
+        centroids = (
+            segment_centroids(scene, parts[0].rep.seed_index) if opts.mode == "exploit" else None
+        )
+        if centroids is not None and opts.centroid_scale > 0:
+            weight = centroid_weight(
+                scene, parts[0].rep.seed_index, opts.centroid_scale, centroids=centroids
+            )
             scores = [s * weight[:, None, None, None] for s in scores]  # parts share the seeds
         tau = _min_score(opts, decision)
         if tau > 0:
@@ -284,10 +290,6 @@ class Planner:
         ]
         _lap(clock, "decision")
         grasps = _candidates(parts, cells, scores, hand, opts.approach_distance)
-        # exploit only: explore is the paper's policy, and the shipped trials were collected so
-        centroids = (
-            segment_centroids(scene, parts[0].rep.seed_index) if opts.mode == "exploit" else None
-        )
         if centroids is not None:
             grasps = thumb_side(grasps, centroids)
         grasps = _best(grasps, opts)
@@ -596,12 +598,15 @@ def segment_centroids(scene: SceneCloud, seed_index: np.ndarray) -> np.ndarray:
     return out
 
 
-def centroid_weight(scene: SceneCloud, seed_index: np.ndarray, scale: float) -> np.ndarray:
+def centroid_weight(
+    scene: SceneCloud, seed_index: np.ndarray, scale: float, centroids: np.ndarray | None = None
+) -> np.ndarray:
     """(M,) float32 ranking weight 1 / (1 + (d / scale)^2) of the seeds (indices into
     ``scene.points``), d (m) the distance from the seed to the centroid of its segment
     (``preprocess.object_segments``), horizontal when the up direction is known (the camera
-    pose's gravity, else the support plane's normal): the lever arm gravity acts on."""
-    centroid = segment_centroids(scene, seed_index)
+    pose's gravity, else the support plane's normal): the lever arm gravity acts on.
+    ``centroids``: the seeds' ``segment_centroids`` when already computed."""
+    centroid = segment_centroids(scene, seed_index) if centroids is None else centroids
     on = np.isfinite(centroid[:, 0])
     offset = np.where(on[:, None], centroid - scene.points[seed_index], 0.0)
     up = scene.up if scene.up is not None else (None if scene.plane is None else scene.plane[:3])
