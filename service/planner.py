@@ -289,10 +289,9 @@ class Planner:
             for i, s in enumerate(scores)
         ]
         _lap(clock, "decision")
-        grasps = _candidates(parts, cells, scores, hand, opts.approach_distance)
-        if centroids is not None:
+        grasps = _best(_candidates(parts, cells, scores, hand, opts.approach_distance), opts)
+        if centroids is not None:  # scores are unchanged: turning the kept ones is enough
             grasps = thumb_side(grasps, centroids)
-        grasps = _best(grasps, opts)
         _lap(clock, "candidates")
         return grasps, decision, parts, cells, scores, centroids
 
@@ -410,7 +409,7 @@ class Planner:
         more = _candidates(
             parts, _next_cells(scores, cells, opts), scores, hand, opts.approach_distance
         )
-        more = _best(thumb_side(more, centroids), opts)
+        more = thumb_side(_best(more, opts), centroids)
         if len(more) == 0:
             return first, 0
         grasps = GraspArray.concatenate(
