@@ -15,6 +15,10 @@ Two stages (DESIGN §8):
    the hand (not the voxel centroids), plus the plane analytically. A grasp that fails here is
    never reported free.
 
+Space outside the camera's view was never observed, so neither check can clear it: in exploit
+mode the planner also drops a hand whose finger reaches out of view next to an object the
+image border cuts (``unseen_fingers``).
+
 All arrays are in the cloud frame, metres.
 """
 
@@ -33,6 +37,12 @@ from multigrasp.service.preprocess import SceneCloud
 EXACT_STEP = 0.005
 #: Side of the triangle that stands for one observed point in the fcl scene (m).
 POINT_SIZE = 2e-4
+#: How far past the image border an object the border cuts may go on (m), for
+#: ``unseen_fingers``: half the Inspire's 10 cm grasp width, so any object a grasp closes on.
+VIEW_EDGE_REACH = 0.05
+#: Observed points within this lateral distance of the view border (m) are where it cuts an
+#: object: two 5 mm voxels.
+VIEW_EDGE_BAND = 0.01
 #: Spheres per bounding group in the two-level batched test.
 GROUP_SIZE = 4
 #: Sphere sets tested in full first, to learn which groups collide most often.
@@ -52,6 +62,7 @@ class CollisionScene:
     plane: np.ndarray | None  # (4,) support plane, normal toward the camera
     plane_clearance: float  # the hand must stay this far above the plane (m)
     scene: SceneCloud
+    view_edge: cKDTree | None = None  # over obstacle points on the view border; None: none
 
 
 def build_collision_scene(scene: SceneCloud, plane_clearance: float = 0.004) -> CollisionScene:
@@ -61,7 +72,50 @@ def build_collision_scene(scene: SceneCloud, plane_clearance: float = 0.004) -> 
     """
     pts = scene.points[~scene.on_plane] if scene.plane is not None else scene.points
     tree = cKDTree(pts) if len(pts) else None
-    return CollisionScene(pts, tree, scene.plane, plane_clearance, scene)
+    edge = None
+    if scene.view is not None and len(pts):
+        cut = pts[_border_distance(scene.view, pts) < VIEW_EDGE_BAND]
+        edge = cKDTree(cut) if len(cut) else None
+    return CollisionScene(pts, tree, scene.plane, plane_clearance, scene, edge)
+
+
+def _border_distance(view: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(N,) m: how far inside the view (4,) each camera-frame point (N,3) lies, laterally at
+    its own depth; negative outside."""
+    p = points.astype(np.float64)
+    z = np.maximum(p[..., 2], 1e-6)
+    u, v = p[..., 0] / z, p[..., 1] / z
+    inside = np.minimum.reduce([u - view[0], view[1] - u, v - view[2], view[3] - v])
+    return np.where(p[..., 2] > 1e-6, inside * z, -np.inf)
+
+
+def unseen_fingers(
+    cs: CollisionScene, centers: np.ndarray, radii: np.ndarray, fingers: np.ndarray
+) -> np.ndarray:
+    """(K,) bool: a hand has a finger sphere out of the camera's view within
+    ``VIEW_EDGE_REACH`` of an object the view border cuts.
+
+    centers: (K,S,3) cloud frame; radii: (S,) m; fingers: (S,) bool, the spheres to test
+    (``moving_spheres``). The cut object's hidden part lies past its last observed points, where
+    a finger may be inside it (the approach is then blocked); out of view far from any cut
+    object, and anywhere in view, the point checks decide.
+    """
+    hit = np.zeros(len(centers), bool)
+    if cs.view_edge is None or not fingers.any():
+        return hit
+    c = centers[:, fingers]
+    k, s = np.nonzero(_border_distance(cs.scene.view, c) < 0.0)
+    if len(k):
+        d, _ = cs.view_edge.query(c[k, s], k=1)
+        hit[k[d < radii[fingers][s] + VIEW_EDGE_REACH]] = True
+    return hit
+
+
+def moving_spheres(hand) -> np.ndarray:
+    """(S,) bool: the spheres of the hand's cover that move with its joints (the fingers)."""
+    c_open, _ = hand.sphere_cover(hand.chain.open[None])
+    c_closed, _ = hand.sphere_cover(hand.chain.closed[None])
+    return np.linalg.norm(c_open[0] - c_closed[0], axis=1) > 1e-6
 
 
 def spheres_collide(cs: CollisionScene, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:

@@ -332,6 +332,8 @@ class Planner:
         """
         centers, radii = collision.posed_spheres(hand, grasps.q_preshape, grasps.wrist)
         hit = collision.sets_collide(cs, centers, radii)
+        if opts.mode == "exploit":  # explore stays the paper's policy, as the trials were taken
+            hit |= collision.unseen_fingers(cs, centers, radii, _fingers(hand))
         order = np.flatnonzero(~hit)[np.argsort(-grasps.score[~hit], kind="stable")]
         free, centers = grasps.take(order), centers[order]
         clock.lap("collision")
@@ -420,6 +422,12 @@ class Planner:
 
 #: Survivors of the final-pose check whose corridors are checked at once.
 _CHUNK = 32
+
+
+@functools.lru_cache(maxsize=16)
+def _fingers(hand: Hand) -> np.ndarray:
+    """(S,) bool: the hand's finger spheres (``collision.moving_spheres``), once per hand."""
+    return collision.moving_spheres(hand)
 
 
 def _min_score(opts: PlanOptions, decision) -> float:

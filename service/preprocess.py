@@ -21,6 +21,9 @@ from multigrasp.errors import EmptyWorkspaceError, InvalidCloudError, InvalidPar
 MIN_POINTS = 10
 #: Largest voxel grid (cells) counted densely; 16M int64 counters = 128 MB at most.
 DENSE_VOXEL_LIMIT = 16_000_000
+#: Narrowest view (tangent range, ~20°) taken for a camera's whole image: depth cameras see
+#: 40° or more either way (RealSense D415: 65° × 40°).
+MIN_VIEW_SPAN = 0.35
 #: Segments with fewer voxels than this are strays that join a neighbouring segment.
 MIN_SEGMENT = 8
 
@@ -62,6 +65,7 @@ class SceneCloud:
     up: np.ndarray | None  # (3,) world up in the cloud frame when the camera pose is known
     tree: cKDTree  # over `points`
     voxel_size: float
+    view: np.ndarray | None = None  # (4,) the camera's view, ``view_bounds``; None: unknown
     _csr: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
     def raw_points_in_voxels(self, voxel_index: np.ndarray) -> np.ndarray:
@@ -144,6 +148,22 @@ def validate_pose(pose, name: str = "camera_pose") -> np.ndarray:
     ):
         raise InvalidParameterError(f"{name} is not a rigid transform (rotation must be proper)")
     return T
+
+
+def view_bounds(points: np.ndarray) -> np.ndarray | None:
+    """(4,) [u_min, u_max, v_min, v_max]: the extent of camera-frame points (N,3) m as
+    tangents of the view angle (x/z, y/z), or None when it spans less than ``MIN_VIEW_SPAN``
+    either way (a few segmented objects, not a camera's whole image).
+
+    A depth camera's cloud of a table fills its image, so this is the view frustum: beyond it
+    nothing was observed, free or not.
+    """
+    front = points[points[:, 2] > 1e-6]
+    if len(front) == 0:
+        return None
+    u, v = front[:, 0] / front[:, 2], front[:, 1] / front[:, 2]
+    view = np.array([u.min(), u.max(), v.min(), v.max()], np.float64)
+    return view if min(view[1] - view[0], view[3] - view[2]) >= MIN_VIEW_SPAN else None
 
 
 def crop(points: np.ndarray, workspace: Workspace | None, camera_pose: np.ndarray | None):
@@ -314,6 +334,8 @@ def preprocess(
         up=up,
         tree=cKDTree(vox),
         voxel_size=voxel_size,
+        # Only a cloud that holds a support plane is taken for a whole camera view.
+        view=view_bounds(pts) if plane is not None else None,
     )
 
 

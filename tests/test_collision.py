@@ -108,3 +108,31 @@ def test_fast_check_is_conservative_on_random_grasps(hand):
     # Both outcomes occur, and the stages agree on nearly all grasps.
     assert fast.any() and (~fast).any()
     assert np.mean(fast == ~exact_free) >= 0.9
+
+
+def _unseen(hand, pts, point, width):
+    scene = preprocess(pts)
+    cs = collision.build_collision_scene(scene)
+    q, wrist, _ = _grasp(hand, point, width=width)
+    centers, radii = collision.posed_spheres(hand, q, wrist)
+    return bool(collision.unseen_fingers(cs, centers, radii, collision.moving_spheres(hand))[0])
+
+
+def test_view_bounds_are_the_clouds_extent_in_view_angles():
+    scene = preprocess(_table_cloud())
+    np.testing.assert_allclose(scene.view, [-0.5, 0.5, -0.5, 0.5], atol=1e-6)
+    # segmented objects alone span the objects, not the view: no bounds without a support
+    assert preprocess(_block([0, 0, 0.57], [0.04, 0.03, 0.06])).view is None
+
+
+def test_fingers_out_of_view_next_to_an_object_the_border_cuts(hand):
+    """The table's view ends at x = 0.5 z; a 4 cm block straddling the border is seen up to
+    it. Grasping it across x puts the far finger out of view where the block goes on."""
+    block = _block([0.285, 0, 0.57], [0.04, 0.03, 0.06])
+    cut = block[block[:, 0] < 0.5 * block[:, 2]]
+    assert _unseen(hand, _table_cloud(cut), [0.285, 0, 0.54], width=0.05)
+    # the same block in the middle of the view: every finger is seen
+    assert not _unseen(hand, _table_cloud(block - [0.285, 0, 0]), [0, 0, 0.54], width=0.05)
+    # a block wholly in view: a finger out of view is not next to anything the border cuts
+    small = _block([0.25, 0, 0.57], [0.02, 0.03, 0.06])
+    assert not _unseen(hand, _table_cloud(small), [0.25, 0, 0.54], width=0.09)

@@ -15,6 +15,7 @@ from multigrasp.errors import (
     UnknownGraspTypeError,
     UnknownHandError,
 )
+from multigrasp.hands import get_hand
 from multigrasp.service import collision
 from multigrasp.service.cli import main as cli_main
 from multigrasp.service.planner import (
@@ -26,7 +27,7 @@ from multigrasp.service.planner import (
 )
 from multigrasp.service.preprocess import object_segments, preprocess, select_seeds
 from multigrasp.service.response import plan_response
-from multigrasp.sim.camera import SIM_STREAM, DepthCamera
+from multigrasp.sim.camera import SIM_STREAM, DepthCamera, look_at
 from multigrasp.sim.objects import SimObject
 from multigrasp.sim.scenes import Scene, _camera_pose, make_scene, make_table
 
@@ -461,3 +462,36 @@ def test_second_pass_when_the_best_cells_collide(planner: Planner, monkeypatch):
     # explore mode keeps the paper's one drawn cell per seed: no second pass
     ex = planner.plan(cloud.points, mode="explore", **kw)
     assert ex.num_candidates <= 60
+
+
+def _jar_from_above(x: float):
+    """A 9 cm jar at (x, 0) under a camera 0.4 m straight above the origin, whose image ends
+    at x ≈ 0.21 m at the jar's top; (jar mesh in the cloud frame, cloud)."""
+    jar = trimesh.creation.cylinder(radius=0.045, height=0.09, sections=48)
+    pose = np.eye(4)
+    pose[:3, 3] = (x, 0.0, 0.045)
+    camera = DepthCamera(pose=look_at((0.0, 0.0, 0.4), (0.0, 0.0, 0.0), up=(0, 1, 0)), **SIM_STREAM)
+    scene = Scene([SimObject(jar, "jar", "household", 0.2, 0.8, [jar])], [pose], make_table(),
+                  camera, 0)  # fmt: skip
+    cloud = scene.render(np.random.default_rng(0))
+    return jar.copy().apply_transform(np.linalg.inv(cloud.camera_pose) @ pose), cloud
+
+
+def _deepest_finger(planner: Planner, jar: trimesh.Trimesh, cloud) -> np.ndarray:
+    """(K,) m: how deep each returned pre-shaped hand's spheres reach into the true jar."""
+    g = planner.plan(cloud.points, camera_pose=cloud.camera_pose, seed=0, top_k=10,
+                     min_score=0.0).grasps  # fmt: skip
+    centers, radii = collision.posed_spheres(get_hand("inspire"), g.q_preshape, g.wrist)
+    return np.array([(trimesh.proximity.signed_distance(jar, c) + radii).max() for c in centers])
+
+
+def test_exploit_keeps_fingers_out_of_the_hidden_part_of_a_cut_off_object(planner, monkeypatch):
+    """The image border cuts the jar's top in two: fingers reaching past it would land inside
+    the jar's unseen half. No returned hand reaches more than 5 mm into it (the pre-shape may
+    brush the surface); a jar wholly in view still gets its grasps."""
+    jar, cloud = _jar_from_above(0.22)
+    assert (_deepest_finger(planner, jar, cloud) < 0.005).all()
+    seen_jar, seen = _jar_from_above(0.0)
+    assert len(_deepest_finger(planner, seen_jar, seen)) >= 5
+    monkeypatch.setattr(collision, "unseen_fingers", lambda cs, c, r, f: np.zeros(len(c), bool))
+    assert _deepest_finger(planner, jar, cloud).max() > 0.01  # the point checks alone do not
