@@ -687,6 +687,18 @@ def _file_unit(extent: float, size_range: tuple[float, float] | None) -> float:
     return 1.0
 
 
+def _clean(mesh: trimesh.Trimesh) -> None:
+    """Drop repeated and zero-area faces, weld coincident vertices and make the winding
+    consistent and outward, in place. Exported and scanned meshes often repeat faces or flip
+    some: the surface looks the same, but it is no longer watertight and its volume, mass and
+    centre of mass are wrong (a box with repeated faces was split into 11 V-HACD parts)."""
+    mesh.update_faces(mesh.unique_faces())
+    mesh.update_faces(mesh.nondegenerate_faces())
+    mesh.remove_unreferenced_vertices()
+    mesh.merge_vertices()
+    trimesh.repair.fix_normals(mesh)
+
+
 def _loaded(
     mesh: trimesh.Trimesh,
     name: str,
@@ -697,6 +709,7 @@ def _loaded(
 ) -> SimObject:
     if not np.isfinite(mesh.vertices).all():
         raise ValueError("has non-finite vertices")
+    _clean(mesh)
     unit = _file_unit(float(mesh.extents.max()), size_range)
     if unit != 1.0:
         mesh.apply_scale(unit)  # the caller's freshly loaded mesh

@@ -146,6 +146,19 @@ def test_load_objects_reads_glb_and_off_and_names_repeated_stems_by_path(tmp_pat
     assert np.allclose(sorted(objs["003_box/google_16k/textured"].mesh.extents), [0.05, 0.06, 0.07])
 
 
+def test_load_objects_repairs_repeated_and_flipped_faces(tmp_path):
+    """An exported box whose file repeats three faces, flips a copy of one and adds a
+    zero-area face loads as the box: watertight, one convex part, its true volume's mass,
+    centred on its centre."""
+    box = trimesh.creation.box((0.05, 0.03, 0.07))
+    faces = np.vstack([box.faces, box.faces[:3], box.faces[3:4, ::-1], [[0, 0, 1]]])
+    trimesh.Trimesh(box.vertices, faces, process=False).export(tmp_path / "box.obj")
+    (obj,) = load_objects(tmp_path, density=1000.0)
+    assert obj.mesh.is_watertight and len(obj.convex_parts) == 1
+    assert obj.mass == pytest.approx(1000.0 * 0.05 * 0.03 * 0.07, rel=1e-6)
+    assert np.allclose(obj.mesh.bounds.mean(axis=0), 0.0, atol=1e-9)
+
+
 def test_load_objects_reads_units_and_skips_what_cannot_be_an_object(tmp_path):
     trimesh.creation.box(extents=(60.0, 40.0, 30.0)).export(tmp_path / "box_mm.obj")
     trimesh.creation.box(extents=(15.0, 4.0, 3.0)).export(tmp_path / "bar_cm.obj")
