@@ -30,7 +30,7 @@ import fcl
 import numpy as np
 from scipy.spatial import cKDTree
 
-from multigrasp.service.preprocess import SceneCloud
+from multigrasp.service.preprocess import SceneCloud, inside_view
 
 #: Exact-check sweep step (m). Between two steps a swept capsule of radius r leaves a gap of
 #: r - sqrt(r^2 - (s/2)^2): 0.4 mm for the Inspire's 8 mm fingers.
@@ -74,19 +74,9 @@ def build_collision_scene(scene: SceneCloud, plane_clearance: float = 0.004) -> 
     tree = cKDTree(pts) if len(pts) else None
     edge = None
     if scene.view is not None and len(pts):
-        cut = pts[_border_distance(scene.view, pts) < VIEW_EDGE_BAND]
+        cut = pts[inside_view(scene.view, pts) < VIEW_EDGE_BAND]
         edge = cKDTree(cut) if len(cut) else None
     return CollisionScene(pts, tree, scene.plane, plane_clearance, scene, edge)
-
-
-def _border_distance(view: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """(N,) m: how far inside the view (4,) each camera-frame point (N,3) lies, laterally at
-    its own depth; negative outside."""
-    p = points.astype(np.float64)
-    z = np.maximum(p[..., 2], 1e-6)
-    u, v = p[..., 0] / z, p[..., 1] / z
-    inside = np.minimum.reduce([u - view[0], view[1] - u, v - view[2], view[3] - v])
-    return np.where(p[..., 2] > 1e-6, inside * z, -np.inf)
 
 
 def unseen_fingers(
@@ -104,7 +94,7 @@ def unseen_fingers(
     if cs.view_edge is None or not fingers.any():
         return hit
     c = centers[:, fingers]
-    k, s = np.nonzero(_border_distance(cs.scene.view, c) < 0.0)
+    k, s = np.nonzero(inside_view(cs.scene.view, c) < 0.0)
     if len(k):
         d, _ = cs.view_edge.query(c[k, s], k=1)
         hit[k[d < radii[fingers][s] + VIEW_EDGE_REACH]] = True

@@ -161,9 +161,24 @@ def view_bounds(points: np.ndarray) -> np.ndarray | None:
     front = points[points[:, 2] > 1e-6]
     if len(front) == 0:
         return None
-    u, v = front[:, 0] / front[:, 2], front[:, 1] / front[:, 2]
+    u, v = _tangents(front)
     view = np.array([u.min(), u.max(), v.min(), v.max()], np.float64)
     return view if min(view[1] - view[0], view[3] - view[2]) >= MIN_VIEW_SPAN else None
+
+
+def inside_view(view: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(...) m: how far inside the view (4,) (``view_bounds``) each camera-frame point (...,3)
+    lies, laterally at its own depth; negative outside (and -inf behind the camera)."""
+    p = points.astype(np.float64)
+    u, v = _tangents(p)
+    inside = np.minimum.reduce([u - view[0], view[1] - u, v - view[2], view[3] - v])
+    return np.where(p[..., 2] > 1e-6, inside * p[..., 2], -np.inf)
+
+
+def _tangents(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """View-angle tangents (x/z, y/z) of camera-frame points (...,3)."""
+    z = np.maximum(points[..., 2], 1e-6)
+    return points[..., 0] / z, points[..., 1] / z
 
 
 def crop(points: np.ndarray, workspace: Workspace | None, camera_pose: np.ndarray | None):
