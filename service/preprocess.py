@@ -24,6 +24,11 @@ DENSE_VOXEL_LIMIT = 16_000_000
 #: Narrowest view (tangent range, ~20°) taken for a camera's whole image: depth cameras see
 #: 40° or more either way (RealSense D415: 65° × 40°).
 MIN_VIEW_SPAN = 0.35
+#: A side of the view is an image edge when points within EDGE_BAND (tangent, ~1–2 pixels)
+#: of it fill at least EDGE_COVER of EDGE_BINS bins along it.
+EDGE_BAND = 0.004
+EDGE_BINS = 64
+EDGE_COVER = 0.5
 #: Segments with fewer voxels than this are strays that join a neighbouring segment.
 MIN_SEGMENT = 8
 
@@ -152,8 +157,9 @@ def validate_pose(pose, name: str = "camera_pose") -> np.ndarray:
 
 def view_bounds(points: np.ndarray) -> np.ndarray | None:
     """(4,) [u_min, u_max, v_min, v_max]: the extent of camera-frame points (N,3) m as
-    tangents of the view angle (x/z, y/z), or None when it spans less than ``MIN_VIEW_SPAN``
-    either way (a few segmented objects, not a camera's whole image).
+    tangents of the view angle (x/z, y/z), ±inf for a side that is not an image edge, or None
+    when it spans less than ``MIN_VIEW_SPAN`` either way (a few segmented objects, not a
+    camera's whole image) or no side is an edge.
 
     A depth camera's cloud of a table fills its image, so this is the view frustum: beyond it
     nothing was observed, free or not.
@@ -161,9 +167,22 @@ def view_bounds(points: np.ndarray) -> np.ndarray | None:
     front = points[points[:, 2] > 1e-6]
     if len(front) == 0:
         return None
-    u, v = _tangents(front)
+    u, v = _tangents(front.astype(np.float64))
     view = np.array([u.min(), u.max(), v.min(), v.max()], np.float64)
-    return view if min(view[1] - view[0], view[3] - view[2]) >= MIN_VIEW_SPAN else None
+    if min(view[1] - view[0], view[3] - view[2]) < MIN_VIEW_SPAN:
+        return None
+    # An image edge is a pixel row or column: the cloud runs all along it. A side where it
+    # does not (a cloud cropped by depth or by hand, ending on a few points of an object) does
+    # not say where the view ends, and is left open.
+    along = (v, v, u, u)
+    at = (u <= view[0] + EDGE_BAND, u >= view[1] - EDGE_BAND,
+          v <= view[2] + EDGE_BAND, v >= view[3] - EDGE_BAND)  # fmt: skip
+    spans = ((view[2], view[3]),) * 2 + ((view[0], view[1]),) * 2
+    for side, (t, m, (lo, hi)) in enumerate(zip(along, at, spans, strict=True)):
+        bins = np.unique(np.floor((t[m] - lo) / (hi - lo) * EDGE_BINS).clip(0, EDGE_BINS - 1))
+        if len(bins) < EDGE_COVER * EDGE_BINS:
+            view[side] = -np.inf if side % 2 == 0 else np.inf
+    return view if np.isfinite(view).any() else None
 
 
 def inside_view(view: np.ndarray, points: np.ndarray) -> np.ndarray:

@@ -123,6 +123,13 @@ def test_view_bounds_are_the_clouds_extent_in_view_angles():
     np.testing.assert_allclose(scene.view, [-0.5, 0.5, -0.5, 0.5], atol=1e-6)
     # segmented objects alone span the objects, not the view: no bounds without a support
     assert preprocess(_block([0, 0, 0.57], [0.04, 0.03, 0.06])).view is None
+    # a cloud that ends along no pixel row (cropped by depth or by hand, as here)
+    # leaves that side open; one that runs along no row or column at all has no view
+    pts = _table_cloud()
+    ragged = pts[pts[:, 1] < 0.2 + 0.05 * np.sin(40 * pts[:, 0])]
+    np.testing.assert_allclose(preprocess(ragged).view, [-0.5, 0.5, -0.5, np.inf], atol=1e-6)
+    disc = pts[np.linalg.norm(pts[:, :2], axis=1) < 0.3]
+    assert preprocess(disc).view is None
 
 
 def test_fingers_out_of_view_next_to_an_object_the_border_cuts(hand):
