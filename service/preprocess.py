@@ -167,7 +167,7 @@ def view_bounds(points: np.ndarray) -> np.ndarray | None:
     front = points[points[:, 2] > 1e-6]
     if len(front) == 0:
         return None
-    u, v = _tangents(front.astype(np.float64))
+    u, v = _tangents(front)
     view = np.array([u.min(), u.max(), v.min(), v.max()], np.float64)
     if min(view[1] - view[0], view[3] - view[2]) < MIN_VIEW_SPAN:
         return None
