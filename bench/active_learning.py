@@ -1,12 +1,15 @@
-"""Active data collection against the paper's random exploration, at the same budget (issue 5's
-moonshot: reach with <= 1000 trials what the paper reached with 4500).
+"""Active and on-policy data collection against the paper's random exploration, at the same
+budget (issue 5's moonshot: reach with <= 1000 trials what the paper reached with 4500).
 
-Both pools start from the same 250 exploration trials (``sim collect``, seed ``--seed``):
+All pools start from the same 250 exploration trials (``sim collect``, seed ``--seed``):
 
 * explore-N: the exploration run continued to N trials (the paper's policy throughout);
 * active-N: three more rounds of (N - 250) / 3 trials each, ``sim collect --policy uncertain``
   with the model trained on everything collected so far: the exploration policy, but each
-  seed's grasp type is drawn in proportion to that model's uncertainty p·(1-p).
+  seed's grasp type is drawn in proportion to that model's uncertainty p·(1-p);
+* on-policy-N: the same rounds with ``sim collect --policy model``: the planner in exploit
+  mode with that model, one of its 5 best grasps executed, so the trials land where the model
+  would act.
 
 Each model is trained with the shipped recipe (raw-point input, hidden width and seed of the
 shipped card, ``--holdout 100``), then ``multigrasp sim bench`` clears the same unseen plates as
@@ -52,6 +55,23 @@ def _train(stores: list[Path], out: Path, recipe: list[str], *extra: str) -> dic
     return json.loads((out / "inspire" / "model_card.json").read_text())
 
 
+def _rounds(root: Path, key: str, policy: str, start: Path, step: int, args, recipe):
+    """(model, collection success per round, collection s): ``ROUNDS`` rounds of ``step``
+    trials with ``sim collect --policy policy``, each with the model trained on the start and
+    every round before it; the last model holds out 100 trials."""
+    pool, model, rounds, secs = [start], root / f"{key}-0", [], 0.0
+    _train(pool, model, recipe)
+    for r in range(1, ROUNDS + 1):
+        store = root / f"{key}-{r}.db"
+        opts = ["--policy", policy, "--weights", str(model)]
+        secs += _collect(store, step, args.seed + r, args.workers, *opts)
+        rounds.append(_success(store))
+        pool.append(store)
+        model = root / f"{key}-{r}"
+        _train(pool, model, recipe, *(["--holdout", "100"] if r == ROUNDS else []))
+    return model, ", ".join(rounds), secs
+
+
 def _success(store: Path) -> str:
     """The share of successful trials in a store, as text."""
     from multigrasp.trials import TrialStore
@@ -81,36 +101,31 @@ def main() -> None:
         root.mkdir(parents=True, exist_ok=True)
         start = root / "explore-start.db"
         shared = _collect(start, START, args.seed, args.workers)
-        secs = {"explore": shared, "active": shared}
+        secs = {"explore": shared}
         explore = root / "explore.db"
         shutil.copyfile(start, explore)
         secs["explore"] += _collect(explore, args.trials, args.seed, args.workers)
-        pool, model, rounds = [start], root / "active-0", []
-        _train(pool, model, recipe)
-        for r in range(1, ROUNDS + 1):
-            store = root / f"active-{r}.db"
-            active = ["--policy", "uncertain", "--weights", str(model)]
-            secs["active"] += _collect(store, step, args.seed + r, args.workers, *active)
-            rounds.append(_success(store))
-            pool.append(store)
-            model = root / f"active-{r}"
-            _train(pool, model, recipe, *(["--holdout", "100"] if r == ROUNDS else []))
         base = root / "explore-model"
         _train([explore], base, recipe, "--holdout", "100")
+        models, collected = {"explore": base}, {"explore": _success(explore)}
+        for key, policy in (("active", "uncertain"), ("on-policy", "model")):
+            models[key], collected[key], secs[key] = _rounds(
+                root, key, policy, start, step, args, recipe
+            )
+            secs[key] += shared
         cards = {
-            lab: json.loads((m / "inspire" / "model_card.json").read_text())
-            for lab, m in (("explore", base), ("active", model))
+            key: json.loads((m / "inspire" / "model_card.json").read_text())
+            for key, m in models.items()
         }
-        variants = [(f"explore-{args.trials}", base), (f"active-{args.trials}", model)]
+        variants = [(f"{key}-{args.trials}", m) for key, m in models.items()]
         plates = argparse.Namespace(**{**vars(args), "seed": args.bench_seed})
         mixed = [(lab, _bench("model", plates, w, None)) for lab, w in variants]
         adv = [(lab, _bench("model", plates, w, ["adversarial"])) for lab, w in variants]
-        collected = {"explore": _success(explore), "active": ", ".join(rounds)}
 
     head = ["pool", "collection success", "held-out acc.", "mixed success %", "picked",
             "adversarial success %", "picked", "collection s"]  # fmt: skip
     rows = []
-    for (lab, m), (_, a), key in zip(mixed, adv, ("explore", "active"), strict=True):
+    for (lab, m), (_, a), key in zip(mixed, adv, models, strict=True):
         rows.append([
             lab,
             collected[key],
@@ -121,18 +136,19 @@ def main() -> None:
         ])  # fmt: skip
     body = "\n\n".join(
         [
-            f"Budget {args.trials} trials per pool, both starting from the same {START} "
-            f"exploration trials (seed {args.seed}); active: {ROUNDS} rounds of {step} "
-            f"trials (`sim collect --policy uncertain`, seeds {args.seed + 1}–"
-            f"{args.seed + ROUNDS}), each with the model trained on everything before it. "
+            f"Budget {args.trials} trials per pool, all starting from the same {START} "
+            f"exploration trials (seed {args.seed}); active and on-policy: {ROUNDS} rounds of "
+            f"{step} trials (`sim collect --policy uncertain`, resp. `--policy model`, seeds "
+            f"{args.seed + 1}–{args.seed + ROUNDS}), each with the model trained on "
+            "everything before it. "
             "Models: the shipped recipe (raw points), `--holdout 100`. Closed loop: "
             f"`sim bench --policy model --weights ...`, {args.scenes} mixed and "
             f"{args.adversarial_scenes} adversarial plates, seed {args.bench_seed} (the "
             "plates of `bench/sim_success.py`).",
             table(head, rows),
             "Collection success: the share of successful trials while collecting (explore: "
-            "all N; active: per round). Held-out accuracy: each pool's own 100 held-out "
-            "trials. Collection s: wall clock of the pool's collection runs.",
+            "all N; active and on-policy: per round). Held-out accuracy: each pool's own 100 "
+            "held-out trials. Collection s: wall clock of the pool's collection runs.",
         ]
     )
     write_section("active_learning", body)
