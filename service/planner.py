@@ -161,6 +161,7 @@ class Planner:
         self._feasibility: weakref.WeakKeyDictionary[Hand, FeasibilityTable] = (
             weakref.WeakKeyDictionary()
         )
+        self._fingers: weakref.WeakKeyDictionary[Hand, np.ndarray] = weakref.WeakKeyDictionary()
 
     def feasibility(self, hand: Hand) -> FeasibilityTable:
         """The hand's pre-shape feasibility table (built on first use, then cached)."""
@@ -168,6 +169,13 @@ class Planner:
         if table is None:
             table = self._feasibility[hand] = FeasibilityTable(hand)
         return table
+
+    def fingers(self, hand: Hand) -> np.ndarray:
+        """(S,) bool: the hand's finger spheres (``collision.moving_spheres``), cached."""
+        mask = self._fingers.get(hand)
+        if mask is None:
+            mask = self._fingers[hand] = collision.moving_spheres(hand)
+        return mask
 
     def decision_for(self, hand: Hand) -> DecisionPolicy | None:
         """The shipped decision model of that hand, or None (then the antipodal prior ranks).
@@ -333,7 +341,7 @@ class Planner:
         centers, radii = collision.posed_spheres(hand, grasps.q_preshape, grasps.wrist)
         hit = collision.sets_collide(cs, centers, radii)
         if opts.mode == "exploit":  # explore stays the paper's policy, as the trials were taken
-            hit |= collision.unseen_fingers(cs, centers, radii, _fingers(hand))
+            hit |= collision.unseen_fingers(cs, centers, radii, self.fingers(hand))
         order = np.flatnonzero(~hit)[np.argsort(-grasps.score[~hit], kind="stable")]
         free, centers = grasps.take(order), centers[order]
         clock.lap("collision")
@@ -422,12 +430,6 @@ class Planner:
 
 #: Survivors of the final-pose check whose corridors are checked at once.
 _CHUNK = 32
-
-
-@functools.lru_cache(maxsize=16)
-def _fingers(hand: Hand) -> np.ndarray:
-    """(S,) bool: the hand's finger spheres (``collision.moving_spheres``), once per hand."""
-    return collision.moving_spheres(hand)
 
 
 def _min_score(opts: PlanOptions, decision) -> float:
