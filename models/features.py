@@ -104,6 +104,52 @@ class PointFeatureEncoder(nn.Module):
         return torch.sigmoid(self.out(pooled)).reshape(-1, self.num_angles, self.num_depths, 2)
 
 
+def rotated_inputs(
+    kind: str, inputs: torch.Tensor, shift: torch.Tensor, num_angles: int, num_depths: int
+) -> torch.Tensor:
+    """Model inputs of the same seeds turned about their approach axis by ``shift`` angle steps.
+
+    Turning the observed points by Δ = k·π/A about the grasp frame's x axis turns every grasp
+    with them: what angle a saw, angle a + k sees. So a trial tried at angle a is also a trial
+    of the turned neighbourhood at angle a + k, with the same outcome (training augmentation;
+    exact for the local geometry, approximate where gravity and the camera's view matter).
+    Keep a + k in [0, A): past π the hand would be turned half a revolution relative to the
+    object, which is another grasp for a hand whose thumb opposes its fingers.
+
+    Args:
+        kind: the model input (``"representation"``, ``"points"``, ``"both"``).
+        inputs: (B,...) what :func:`model_inputs` gives, as a float32 tensor.
+        shift: (B,) int64 angle steps k.
+        num_angles, num_depths: A and D.
+
+    Returns:
+        (B,...) float32, same shape: points turned by R_x(k·π/A); representation cells moved
+        from angle j to j + k (circularly: an antipodal cell is the same at θ and θ + π).
+    """
+    b = inputs.shape[0]
+    if kind == "representation":
+        return _rolled(inputs, shift, num_angles)
+    points, rep = inputs, None
+    if kind != "points":
+        cells = num_angles * num_depths * 2
+        points = inputs[:, :-cells].reshape(b, -1, 3)
+        rep = inputs[:, -cells:].reshape(b, num_angles, num_depths, 2)
+    theta = shift.to(torch.float32) * (torch.pi / num_angles)
+    cos, sin = torch.cos(theta)[:, None], torch.sin(theta)[:, None]
+    y, z = points[..., 1], points[..., 2]
+    turned = torch.stack([points[..., 0], cos * y - sin * z, sin * y + cos * z], dim=-1)
+    if rep is None:
+        return turned
+    return torch.cat([turned.reshape(b, -1), _rolled(rep, shift, num_angles).reshape(b, -1)], 1)
+
+
+def _rolled(rep: torch.Tensor, shift: torch.Tensor, num_angles: int) -> torch.Tensor:
+    """(B,A,D,2) representations with angle j moved to j + shift (mod A), per row."""
+    j = torch.arange(num_angles)
+    src = (j[None, :] - shift[:, None]) % num_angles
+    return rep[torch.arange(rep.shape[0])[:, None], src]
+
+
 def model_inputs(kind: str, features: np.ndarray, points: np.ndarray | None) -> np.ndarray:
     """What a model of input ``kind`` reads, from representation features (N,A,D,2) and
     neighbourhoods (N,K,3) (None unless the kind needs them): the features, the points, or

@@ -26,7 +26,7 @@ import torch
 
 from multigrasp.errors import MultigraspError
 from multigrasp.models.decision import masked_bce, model_class, save_checkpoint
-from multigrasp.models.features import model_inputs, needs_points
+from multigrasp.models.features import model_inputs, needs_points, rotated_inputs
 
 #: Held-out trials when the store is large enough (the paper: 500 of 5000).
 DEFAULT_HOLDOUT = 500
@@ -58,6 +58,12 @@ class TrainConfig:
         input: ``"representation"`` (the paper's model), ``"points"`` (the ablation: a small
             PointNet over the seed's raw neighbourhood in front of the same decision model) or
             ``"both"`` (the representation and that embedding side by side).
+        rotate: augmentation: each step turns every trial of the batch about its approach
+            axis by k angle steps, k uniform in [-rotate, rotate] (0 where the tried angle
+            would leave [0, A)), and the tried angle moves with it
+            (:func:`~multigrasp.models.features.rotated_inputs`). 0: off. Small turns only:
+            gravity and the camera's view are not turned with the points, and on the
+            simulator's trials ±4 steps (±60°) raised the held-out AUC most.
         seed: seeds init, split, subset and shuffles.
         progress: show a tqdm bar with the running loss.
     """
@@ -71,6 +77,7 @@ class TrainConfig:
     weight_decay: float = 0.0
     input: str = "representation"
     angle_shared: bool = False
+    rotate: int = 0
     seed: int = 0
     progress: bool = True
 
@@ -308,10 +315,19 @@ def fit(data: TrialSet, dims: Dims, cfg: TrainConfig) -> FitResult:
     except ValueError as exc:
         raise TrainingDataError(f"{exc}: load the trials with points=True") from None
     feats = torch.from_numpy(np.ascontiguousarray(inputs, np.float32))
-    a, d, c = (torch.from_numpy(x.astype(np.int64)) for x in (data.a, data.d, data.c))
+    cells = tuple(torch.from_numpy(x.astype(np.int64)) for x in (data.a, data.d, data.c))
     y = torch.from_numpy(data.success.astype(np.float32))
-    n = len(data)
-    steps = -(-n // cfg.batch_size)
+    steps = -(-len(data) // cfg.batch_size)
+    with _progress(cfg.epochs * steps, cfg.progress) as bar:
+        model, history = _fit_model(feats, cells, y, dims, cfg, bar)
+    model.eval()
+    return FitResult(model, history, time.perf_counter() - start)
+
+
+def _fit_model(feats, cells, y, dims: Dims, cfg: TrainConfig, bar):
+    """The optimisation loop of :func:`fit`: (model, per-epoch mean loss)."""
+    a, d, c = cells
+    n = len(y)
     history: list[float] = []
     with _deterministic(cfg.seed) as gen:
         model = model_class(cfg.input)(
@@ -320,25 +336,35 @@ def fit(data: TrialSet, dims: Dims, cfg: TrainConfig) -> FitResult:
         opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         sched = torch.optim.lr_scheduler.MultiStepLR(opt, list(cfg.milestones), cfg.gamma)
         model.train()
-        with _progress(cfg.epochs * steps, cfg.progress) as bar:
-            for epoch in range(cfg.epochs):
-                perm = torch.randperm(n, generator=gen)
-                total = 0.0
-                for lo in range(0, n, cfg.batch_size):
-                    b = perm[lo : lo + cfg.batch_size]
-                    loss = masked_bce(model(feats[b]), a[b], d[b], c[b], y[b])
-                    opt.zero_grad(set_to_none=True)
-                    loss.backward()
-                    opt.step()
-                    total += loss.item() * len(b)
-                    bar.update(1)
-                history.append(total / n)
-                bar.set_postfix(
-                    epoch=epoch + 1, loss=f"{history[-1]:.4f}", lr=sched.get_last_lr()[0]
-                )
-                sched.step()
-    model.eval()
-    return FitResult(model, history, time.perf_counter() - start)
+        for epoch in range(cfg.epochs):
+            perm = torch.randperm(n, generator=gen)
+            total = 0.0
+            for lo in range(0, n, cfg.batch_size):
+                b = perm[lo : lo + cfg.batch_size]
+                x, tried = feats[b], a[b]
+                if cfg.rotate:
+                    x, tried = _turned(cfg.input, x, tried, cfg.rotate, dims, gen)
+                loss = masked_bce(model(x), tried, d[b], c[b], y[b])
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                opt.step()
+                total += loss.item() * len(b)
+                bar.update(1)
+            history.append(total / n)
+            bar.set_postfix(epoch=epoch + 1, loss=f"{history[-1]:.4f}", lr=sched.get_last_lr()[0])
+            sched.step()
+    return model, history
+
+
+def _turned(
+    kind: str, x: torch.Tensor, tried: torch.Tensor, steps: int, dims: Dims, gen: torch.Generator
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The batch ``x`` turned by up to ``steps`` angle steps each way (``TrainConfig.rotate``),
+    and its tried angles (B,) moved with it."""
+    shift = torch.randint(-steps, steps + 1, tried.shape, generator=gen)
+    moved = tried + shift
+    shift = torch.where((moved >= 0) & (moved < dims.num_angles), shift, 0)
+    return rotated_inputs(kind, x, shift, dims.num_angles, dims.num_depths), tried + shift
 
 
 @contextmanager
@@ -452,6 +478,8 @@ def _command(trials, hand, cfg: TrainConfig, out, holdout, limit) -> str:
         argv += ["--input", cfg.input]
     if cfg.angle_shared:
         argv += ["--angle-shared"]
+    if cfg.rotate:
+        argv += ["--rotate", str(cfg.rotate)]
     if holdout is not None:
         argv += ["--holdout", str(holdout)]
     if limit is not None:

@@ -319,6 +319,13 @@ def _add_training_commands(sub) -> None:
         action="store_true",
         help="one set of weights for every angle (the representation is circular)",
     )
+    train.add_argument(
+        "--rotate",
+        type=int,
+        default=0,
+        metavar="K",
+        help="augment: turn each trial about its approach axis by up to K angle steps",
+    )
     train.add_argument("--limit", type=int, default=None, help="train on N random trials")
     train.add_argument("--seed", type=int, default=0, help="seeds split, subset, init, order")
     train.add_argument(
@@ -363,6 +370,7 @@ def _cmd_train(args) -> int:
         weight_decay=args.weight_decay,
         input=args.input,
         angle_shared=args.angle_shared,
+        rotate=args.rotate,
         seed=args.seed,
         progress=not args.no_progress,
     )
@@ -373,6 +381,9 @@ def _cmd_train(args) -> int:
         return 2
     if cfg.weight_decay < 0:
         print("multigrasp: error: --weight-decay must be >= 0", file=sys.stderr)
+        return 2
+    if cfg.rotate < 0:
+        print("multigrasp: error: --rotate must be >= 0 angle steps", file=sys.stderr)
         return 2
     if cfg.angle_shared and cfg.input != "representation":
         print("multigrasp: error: --angle-shared needs --input representation", file=sys.stderr)

@@ -355,3 +355,83 @@ def test_reading_a_store_leaves_its_file_unchanged(store):
     before = store.read_bytes()
     train(store, HAND, TrainConfig(seed=0, **{**FAST, "epochs": 1}), None)
     assert store.read_bytes() == before  # a shipped training set stays byte-identical
+
+
+def test_turned_inputs_are_the_neighbourhoods_of_turned_grasp_frames():
+    """rotated_inputs(q, k) is the neighbourhood read in the grasp frame turned by -k·π/A, so
+    the grasp that angle a saw in q, angle a + k sees in the turned input; the representation
+    moves k angle cells (circularly), and a "both" row turns both halves."""
+    from multigrasp.models.features import joint_inputs, rotated_inputs, seed_neighbourhoods
+    from multigrasp.models.representation.base import grasp_rotation
+
+    dims = hand_dims(HAND)
+    A, D = dims.num_angles, dims.num_depths
+    rng = np.random.default_rng(1)
+    cloud, views = rng.normal(0, 0.03, (3000, 3)), rng.normal(size=(3, 3))
+    centres, shift = cloud[:3], np.array([2, -3, 5])
+    frame0 = grasp_rotation(views, np.zeros(3))
+    local = seed_neighbourhoods(cloud, centres, frame0, 0.1)
+    turned_frames = seed_neighbourhoods(
+        cloud, centres, grasp_rotation(views, -shift * np.pi / A), 0.1
+    )
+    k = torch.from_numpy(shift)
+    turned = rotated_inputs("points", torch.from_numpy(local), k, A, D).numpy()
+    np.testing.assert_allclose(turned, turned_frames, atol=1e-6)
+    rep = rng.uniform(0, 1, (3, A, D, 2)).astype(np.float32)
+    rolled = rotated_inputs("representation", torch.from_numpy(rep), k, A, D).numpy()
+    for i, s in enumerate(shift):
+        np.testing.assert_array_equal(rolled[i], np.roll(rep[i], s, axis=0))
+    both = rotated_inputs("both", torch.from_numpy(joint_inputs(local, rep)), k, A, D).numpy()
+    np.testing.assert_allclose(both, joint_inputs(turned_frames, rolled), atol=1e-6)
+
+
+def _write_tried_at_one_angle_store(path, angle: int, n: int = 600) -> None:
+    """Points trials all tried at ``angle``: a grasp holds when the neighbourhood is narrow
+    along that angle's closing direction (spread < 0.5 of the max width), whatever its spread
+    across it."""
+    from multigrasp.models.features import NEIGHBOURS, pack_neighbourhood
+
+    dims = hand_dims(HAND)
+    theta = angle * np.pi / dims.num_angles
+    closing = np.array([0.0, np.cos(theta), np.sin(theta)])
+    across = np.array([0.0, -np.sin(theta), np.cos(theta)])
+    rng = np.random.default_rng(0)
+    with TrialStore(path) as store:
+        for i in range(n):
+            spread, other = rng.uniform(0.1, 0.9, 2)
+            g = rng.normal(0, 1, (NEIGHBOURS, 3))
+            pts = g[:, :1] * [0.1, 0, 0] + g[:, 1:2] * spread * closing + g[:, 2:] * other * across
+            store.insert(
+                Trial(
+                    hand=HAND,
+                    representation=np.zeros((dims.num_angles, dims.num_depths, 2)),
+                    angle_index=angle,
+                    depth_index=0,
+                    grasp_type_index=0,
+                    success=bool(spread < 0.5),
+                    source="synthetic",
+                    trial_id=f"one-angle-{i:05d}",
+                    metadata={"neighbourhood": pack_neighbourhood(pts)},
+                )
+            )
+
+
+def test_rotation_augmentation_teaches_angles_never_tried(tmp_path):
+    """Trials tried only at angle 3 (45°); trained with ±3-step turns the model also judges
+    angles 0 and 6, which no trial tried: a neighbourhood long along y fails at angle 0
+    (closing along y) and holds at angle 6 (closing along z), and one long along z the
+    other way round."""
+    from multigrasp.models.features import NEIGHBOURS
+
+    path = tmp_path / "one-angle.sqlite"
+    _write_tried_at_one_angle_store(path, angle=3)
+    fast = {**FAST, "epochs": 40, "milestones": (26,)}
+    report = train(path, HAND, TrainConfig(seed=0, input="points", rotate=3, **fast), None, 60)
+    assert "--rotate 3" in report.card["command"] and report.card["training"]["rotate"] == 3
+    g = np.random.default_rng(5).normal(0, 1, (2, NEIGHBOURS, 3))
+    long_y, long_z = g[0] * [0.1, 0.8, 0.15], g[1] * [0.1, 0.15, 0.8]
+    with torch.no_grad():
+        logits = report.fit.model(torch.from_numpy(np.stack([long_y, long_z]).astype(np.float32)))
+    holds = torch.sigmoid(logits[:, :, 0, 0]).numpy()  # (2 clouds, A angles), depth 0, type 0
+    assert holds[0, 0] < 0.5 < holds[0, 6]
+    assert holds[1, 6] < 0.5 < holds[1, 0]
