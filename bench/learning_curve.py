@@ -2,9 +2,10 @@
 
 Sizes {100, 250, 500, 1000, 2000, 4500} (those the store has, plus "all") × 3 random subsets,
 one fixed held-out split (500, or 10 % below 1000 trials), the paper's training recipe, for
-four models: the paper's (per-angle outputs), ours (one set of weights for every angle), the
-ablation (raw point features, the shipped input) and both (the representation and the point
-embedding side by side); the last two only where the store holds neighbourhoods. Writes the
+five models: the paper's (per-angle outputs), ours (one set of weights for every angle), the
+ablation (raw point features, the shipped input), the same with ``--rotate 4`` (every trial
+turned about its approach axis by up to ±60° per step) and both (the representation and the
+point embedding side by side); the last three only where the store holds neighbourhoods. Writes the
 table into bench/RESULTS.md (section ``learning_curve``) and the plot next to it as
 bench/learning_curve.png.
 
@@ -61,6 +62,7 @@ def main() -> None:
         }
         if not args.synthetic:
             variants["ablation (raw points)"] = {"input": "points"}
+            variants["raw points, rotate 4"] = {"input": "points", "rotate": 4}
             variants["both (representation + points)"] = {"input": "both"}
         curves, start = {}, time.perf_counter()
         for label, extra in variants.items():

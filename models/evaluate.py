@@ -290,7 +290,7 @@ def plot_curve(
     import matplotlib.pyplot as plt
 
     anchors = PAPER_ANCHORS if anchors is None else anchors
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
+    fig, ax = plt.subplots(figsize=(6.5, 4), dpi=120)
     series = points if isinstance(points, dict) else {"ours": points}
     for label, pts in series.items():
         ax.errorbar(
@@ -310,11 +310,11 @@ def plot_curve(
     ax.set_ylabel("held-out accuracy on the tried cell (%)")
     ax.set_title(title, fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
-    fig.tight_layout()
+    # below the axes: with five curves and the anchors no corner inside is free
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
+    fig.savefig(path, bbox_inches="tight")
     plt.close(fig)
     return path
 
