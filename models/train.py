@@ -315,19 +315,10 @@ def fit(data: TrialSet, dims: Dims, cfg: TrainConfig) -> FitResult:
     except ValueError as exc:
         raise TrainingDataError(f"{exc}: load the trials with points=True") from None
     feats = torch.from_numpy(np.ascontiguousarray(inputs, np.float32))
-    cells = tuple(torch.from_numpy(x.astype(np.int64)) for x in (data.a, data.d, data.c))
+    a, d, c = (torch.from_numpy(x.astype(np.int64)) for x in (data.a, data.d, data.c))
     y = torch.from_numpy(data.success.astype(np.float32))
-    steps = -(-len(data) // cfg.batch_size)
-    with _progress(cfg.epochs * steps, cfg.progress) as bar:
-        model, history = _fit_model(feats, cells, y, dims, cfg, bar)
-    model.eval()
-    return FitResult(model, history, time.perf_counter() - start)
-
-
-def _fit_model(feats, cells, y, dims: Dims, cfg: TrainConfig, bar):
-    """The optimisation loop of :func:`fit`: (model, per-epoch mean loss)."""
-    a, d, c = cells
-    n = len(y)
+    n = len(data)
+    steps = -(-n // cfg.batch_size)
     history: list[float] = []
     with _deterministic(cfg.seed) as gen:
         model = model_class(cfg.input)(
@@ -336,24 +327,28 @@ def _fit_model(feats, cells, y, dims: Dims, cfg: TrainConfig, bar):
         opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         sched = torch.optim.lr_scheduler.MultiStepLR(opt, list(cfg.milestones), cfg.gamma)
         model.train()
-        for epoch in range(cfg.epochs):
-            perm = torch.randperm(n, generator=gen)
-            total = 0.0
-            for lo in range(0, n, cfg.batch_size):
-                b = perm[lo : lo + cfg.batch_size]
-                x, tried = feats[b], a[b]
-                if cfg.rotate:
-                    x, tried = _turned(cfg.input, x, tried, cfg.rotate, dims, gen)
-                loss = masked_bce(model(x), tried, d[b], c[b], y[b])
-                opt.zero_grad(set_to_none=True)
-                loss.backward()
-                opt.step()
-                total += loss.item() * len(b)
-                bar.update(1)
-            history.append(total / n)
-            bar.set_postfix(epoch=epoch + 1, loss=f"{history[-1]:.4f}", lr=sched.get_last_lr()[0])
-            sched.step()
-    return model, history
+        with _progress(cfg.epochs * steps, cfg.progress) as bar:
+            for epoch in range(cfg.epochs):
+                perm = torch.randperm(n, generator=gen)
+                total = 0.0
+                for lo in range(0, n, cfg.batch_size):
+                    b = perm[lo : lo + cfg.batch_size]
+                    x, tried = feats[b], a[b]
+                    if cfg.rotate:
+                        x, tried = _turned(cfg.input, x, tried, cfg.rotate, dims, gen)
+                    loss = masked_bce(model(x), tried, d[b], c[b], y[b])
+                    opt.zero_grad(set_to_none=True)
+                    loss.backward()
+                    opt.step()
+                    total += loss.item() * len(b)
+                    bar.update(1)
+                history.append(total / n)
+                bar.set_postfix(
+                    epoch=epoch + 1, loss=f"{history[-1]:.4f}", lr=sched.get_last_lr()[0]
+                )
+                sched.step()
+    model.eval()
+    return FitResult(model, history, time.perf_counter() - start)
 
 
 def _turned(
@@ -362,8 +357,7 @@ def _turned(
     """The batch ``x`` turned by up to ``steps`` angle steps each way (``TrainConfig.rotate``),
     and its tried angles (B,) moved with it."""
     shift = torch.randint(-steps, steps + 1, tried.shape, generator=gen)
-    moved = tried + shift
-    shift = torch.where((moved >= 0) & (moved < dims.num_angles), shift, 0)
+    shift = torch.where((tried + shift >= 0) & (tried + shift < dims.num_angles), shift, 0)
     return rotated_inputs(kind, x, shift, dims.num_angles, dims.num_depths), tried + shift
 
 
