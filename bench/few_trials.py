@@ -28,7 +28,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import table, write_section  # noqa: E402
-from sim_folder import folder_a, folder_b  # noqa: E402
+from sim_folder import folder_a, folder_b, write_folder  # noqa: E402
 from sim_success import ROOT, SHIPPED, _train  # noqa: E402
 
 from multigrasp.sim.bench import bench  # noqa: E402
@@ -51,10 +51,7 @@ def _sets(tmp: Path) -> list[tuple[str, dict]]:
         ("adversarial", {"scenes": 15, "seed": 0, "categories": ("adversarial",)}),
     ]
     for label, meshes in (("A", folder_a()), ("B", folder_b())):
-        folder = tmp / f"folder-{label}"
-        folder.mkdir()
-        for name, mesh in meshes.items():
-            mesh.export(folder / f"{name}.obj")
+        folder = write_folder(meshes, tmp / f"folder-{label}")
         sets.append((f"folder {label}", {"scenes": 30, "seed": 5, "objects": str(folder)}))
     return sets
 

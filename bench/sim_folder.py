@@ -156,6 +156,14 @@ def folder_b() -> dict[str, trimesh.Trimesh]:
     }
 
 
+def write_folder(meshes: dict[str, trimesh.Trimesh], folder: Path) -> Path:
+    """``folder``/<name>.obj for every mesh (what ``sim bench --objects`` reads); ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, mesh in meshes.items():
+        mesh.export(folder / f"{name}.obj")
+    return folder
+
+
 def _interval(successes: int, trials: int) -> str:
     """Wilson 95 % interval of a success rate, in percent."""
     if trials == 0:
@@ -179,8 +187,7 @@ def main() -> None:
     ]
     for label, meshes in (("A", folder_a()), ("B", folder_b())):
         with tempfile.TemporaryDirectory() as tmp:
-            for name, mesh in meshes.items():
-                mesh.export(Path(tmp) / f"{name}.obj")
+            write_folder(meshes, Path(tmp))
             res = [
                 (lab, bench(pol, scenes=args.scenes, seed=args.seed, objects=tmp,
                             workers=args.workers, min_score=cut))

@@ -131,9 +131,7 @@ def rotated_inputs(
         return _rolled(inputs, shift, num_angles)
     points, rep = inputs, None
     if kind != "points":
-        cells = num_angles * num_depths * 2
-        points = inputs[:, :-cells].reshape(b, -1, 3)
-        rep = inputs[:, -cells:].reshape(b, num_angles, num_depths, 2)
+        points, rep = split_joint_inputs(inputs, num_angles, num_depths)
     theta = shift.to(torch.float32) * (torch.pi / num_angles)
     cos, sin = torch.cos(theta)[:, None], torch.sin(theta)[:, None]
     y, z = points[..., 1], points[..., 2]
@@ -167,6 +165,16 @@ def joint_inputs(points: np.ndarray, features: np.ndarray) -> np.ndarray:
     n = len(points)
     flat = [np.asarray(points, np.float32).reshape(n, -1), np.asarray(features).reshape(n, -1)]
     return np.concatenate(flat, axis=1).astype(np.float32)
+
+
+def split_joint_inputs(
+    joint: torch.Tensor, num_angles: int, num_depths: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Inverse of :func:`joint_inputs` on a tensor: (B,K·3+A·D·2) → neighbourhoods (B,K,3)
+    and representations (B,A,D,2)."""
+    b, cells = joint.shape[0], num_angles * num_depths * 2
+    rep = joint[:, -cells:].reshape(b, num_angles, num_depths, 2)
+    return joint[:, :-cells].reshape(b, -1, 3), rep
 
 
 def needs_points(kind: str) -> bool:
@@ -216,7 +224,5 @@ class HybridDecisionModel(PointDecisionModel):
 
     def forward(self, joint: torch.Tensor) -> torch.Tensor:
         """joint: (B,K·3+A·D·2) float32 (:func:`joint_inputs`) → (B,A,D,C) logits."""
-        b, a, d = joint.shape[0], self.num_angles, self.num_depths
-        rep = joint[:, -a * d * 2 :].reshape(b, a, d, 2)
-        emb = self.encoder(joint[:, : -a * d * 2].reshape(b, -1, 3))
-        return self.decision(torch.cat([rep, emb], dim=-1))
+        points, rep = split_joint_inputs(joint, self.num_angles, self.num_depths)
+        return self.decision(torch.cat([rep, self.encoder(points)], dim=-1))
