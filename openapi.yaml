@@ -895,6 +895,13 @@ components:
           minimum: 0.0
           title: Centroid Scale
           type: number
+        antipodal_scale:
+          default: 0.6
+          description: 'exploit with a decision model: antipodal weight min(1, s/scale); 0: off'
+          maximum: 1.0
+          minimum: 0.0
+          title: Antipodal Scale
+          type: number
         min_score:
           anyOf:
           - maximum: 1.0
@@ -1052,6 +1059,13 @@ components:
           maximum: 1.0
           minimum: 0.0
           title: Centroid Scale
+          type: number
+        antipodal_scale:
+          default: 0.6
+          description: 'exploit with a decision model: antipodal weight min(1, s/scale); 0: off'
+          maximum: 1.0
+          minimum: 0.0
+          title: Antipodal Scale
           type: number
         min_score:
           anyOf:

@@ -62,6 +62,12 @@ MIN_ANTIPODAL = 0.3
 #: the decision model's most common failure in the simulator (its input is a local
 #: neighbourhood: it cannot see where the object's centre is). 0 turns the weight off.
 CENTROID_SCALE = 0.06
+#: Exploit mode with a decision model weighs each cell by min(1, s / ANTIPODAL_SCALE), s its
+#: antipodal score. In the shipped exploration set the success rate climbs with s up to about
+#: 0.6 and is flat above it (0.3-0.4: 51 %, 0.4-0.5: 60 %, >= 0.6: 62-69 %); the raw-point
+#: model cannot read s off its input, and in closed-loop clutter a third of its picks had
+#: s < 0.4 and failed 2-3 times as often as those above 0.6 (README). 0 turns it off.
+ANTIPODAL_SCALE = 0.6
 #: Exploit mode with a decision model returns only grasps whose ranking score (the model's
 #: success probability times the lever-arm weight) reaches this by default: below it the model
 #: predicts a failure, and trying one costs the cell more time than stopping, pushing or asking
@@ -92,6 +98,7 @@ class PlanOptions:
     candidates_per_seed: int = 1
     min_antipodal: float = MIN_ANTIPODAL
     centroid_scale: float = CENTROID_SCALE
+    antipodal_scale: float = ANTIPODAL_SCALE
     min_score: float | None = None  # None: MIN_SCORE with a decision model, else 0
     #: explore mode's grasp type per seed: "uniform" (the paper's random draw) or "uncertain"
     #: (drawn in proportion to the decision model's p·(1-p) at each type's best cell: active
@@ -117,6 +124,7 @@ class PlanOptions:
             ),
             (0.0 <= self.min_antipodal <= 1.0, "min_antipodal must be in [0, 1]"),
             (0.0 <= self.centroid_scale <= 1.0, "centroid_scale must be 0..1 m"),
+            (0.0 <= self.antipodal_scale <= 1.0, "antipodal_scale must be in [0, 1]"),
             (
                 self.min_score is None or 0.0 <= self.min_score <= 1.0,
                 "min_score must be in [0, 1]",
@@ -288,6 +296,11 @@ class Planner:
                 scene, parts[0].rep.seed_index, opts.centroid_scale, centroids=centroids
             )
             scores = [s * weight[:, None, None, None] for s in scores]  # parts share the seeds
+        if opts.mode == "exploit" and decision is not None and opts.antipodal_scale > 0:
+            scores = [
+                s * antipodal_weight(p.rep.scores, opts.antipodal_scale)[..., None]
+                for s, p in zip(scores, parts, strict=True)
+            ]
         tau = _min_score(opts, decision)
         if tau > 0:
             # zeroed cells are never candidates, in either collision pass
@@ -624,6 +637,13 @@ def centroid_weight(
         offset -= (offset @ up)[:, None] * up
     d = np.linalg.norm(offset, axis=1)
     return (1.0 / (1.0 + (d / scale) ** 2)).astype(np.float32)
+
+
+def antipodal_weight(scores: np.ndarray, scale: float) -> np.ndarray:
+    """(M,A,D) float32 ranking weight min(1, s / scale) of antipodal scores s (M,A,D) in
+    [0, 1]: a decision model's success probability counts in full only where the parallel
+    grasp's friction and closing are sound (``ANTIPODAL_SCALE``); scale > 0."""
+    return np.minimum(np.asarray(scores, np.float32) / np.float32(scale), 1.0)
 
 
 #: Half a turn about the grasp's approach axis (x): the same parallel grasp, thumb side swapped.

@@ -13,7 +13,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from multigrasp.service.planner import CENTROID_SCALE, MIN_ANTIPODAL, MIN_SCORE
+from multigrasp.service.planner import ANTIPODAL_SCALE, CENTROID_SCALE, MIN_ANTIPODAL, MIN_SCORE
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 Vec4 = Annotated[list[float], Field(min_length=4, max_length=4)]
@@ -89,6 +89,12 @@ class PlanOptionsIn(_Request):
         ge=0.0,
         le=1.0,
         description="exploit: lever-arm weight scale (m), 1/(1+(d/scale)^2); 0 turns it off",
+    )
+    antipodal_scale: float = Field(
+        ANTIPODAL_SCALE,
+        ge=0.0,
+        le=1.0,
+        description="exploit with a decision model: antipodal weight min(1, s/scale); 0: off",
     )
     min_score: float | None = Field(
         None,

@@ -121,7 +121,8 @@ def test_response_is_the_cli_json(client, cloud, tmp_path, capsys):
 
 
 def test_ranking_options_reach_the_planner(client, cloud):
-    """min_antipodal and centroid_scale are request options: the floor holds for every grasp."""
+    """min_antipodal, centroid_scale and antipodal_scale are request options: the floor holds
+    for every grasp, and the antipodal weight lowers the scores of cells below its scale."""
     body = {"cloud": {"points_b64": b64(cloud)}, **FAST, "top_k": 20, "seed": 0}
     r = client.post("/v1/grasps", json={**body, "min_antipodal": 0.6, "centroid_scale": 0.0})
     assert r.status_code == 200
@@ -134,6 +135,12 @@ def test_ranking_options_reach_the_planner(client, cloud):
     assert sure.status_code == 200
     assert 0 < len(sure.json()["grasps"]) < len(low)
     assert all(g["score"] >= tau for g in sure.json()["grasps"])
+    flat = {**body, "min_antipodal": 0.0, "min_score": 0.0}
+    full = client.post("/v1/grasps", json={**flat, "antipodal_scale": 0.0}).json()["grasps"]
+    weighed = client.post("/v1/grasps", json={**flat, "antipodal_scale": 1.0}).json()["grasps"]
+    assert full and weighed  # at scale 1 the weight is s itself, and p and the lever are <= 1
+    assert all(g["score"] <= g["antipodal_score"] + 1e-6 for g in weighed)
+    assert any(g["score"] > g["antipodal_score"] for g in full)
 
 
 def test_response_matches_the_schema(client, cloud):
@@ -324,6 +331,7 @@ BAD = [
     ("bad-mode", "/v1/grasps", ("json", {"cloud": GOOD_CLOUD, "mode": "yolo"}), 422, None),
     ("floor>1", "/v1/grasps", ("json", {"cloud": GOOD_CLOUD, "min_antipodal": 1.5}), 422, None),
     ("lever<0", "/v1/grasps", ("json", {"cloud": GOOD_CLOUD, "centroid_scale": -0.1}), 422, None),
+    ("weight>1", "/v1/grasps", ("json", {"cloud": GOOD_CLOUD, "antipodal_scale": 2}), 422, None),
     ("min-score>1", "/v1/grasps", ("json", {"cloud": GOOD_CLOUD, "min_score": 1.1}), 422, None),
     ("unknown-field", "/v1/grasps", ("json", {"cloud": GOOD_CLOUD, "topk": 3}), 422, None),
     (

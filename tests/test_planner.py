@@ -19,9 +19,11 @@ from multigrasp.hands import get_hand
 from multigrasp.service import collision
 from multigrasp.service.cli import main as cli_main
 from multigrasp.service.planner import (
+    ANTIPODAL_SCALE,
     MIN_ANTIPODAL,
     MIN_SCORE,
     Planner,
+    antipodal_weight,
     centroid_weight,
     thumb_side,
 )
@@ -167,6 +169,38 @@ def test_exploit_skips_cells_below_the_antipodal_floor(planner: Planner):
     assert (explore.antipodal_score < 1.0).any()
     with pytest.raises(InvalidParameterError, match="min_antipodal"):
         planner.plan(cloud.points, min_antipodal=1.5)
+
+
+def _cells(g) -> list[tuple[int, int, int, int]]:
+    """(seed, angle, depth, type) of each grasp: the same cell in two plans of one scene."""
+    return list(zip(g.seed, g.angle_index, g.depth_index, g.type_index, strict=True))
+
+
+def test_antipodal_weight_discounts_the_model_below_the_scale(planner: Planner):
+    """With a decision model, exploit's score is the model's probability × min(1, s / scale),
+    s the cell's antipodal score (cells at or above the scale keep it in full); 0 turns the
+    weight off, and the antipodal prior's ranking never gets it."""
+    np.testing.assert_allclose(
+        antipodal_weight(np.array([0.0, 0.3, 0.6, 1.0]), 0.6), [0, 0.5, 1, 1]
+    )
+    _, cloud = _scene(9, 6)
+    kw = dict(seed=2, top_k=100, max_candidates=2000, candidates_per_seed=20)
+    kw.update(min_score=0.0, centroid_scale=0.0, min_antipodal=0.0)
+    off = planner.plan(cloud.points, antipodal_scale=0.0, **kw).grasps
+    on = planner.plan(cloud.points, **kw).grasps
+    where = {k: i for i, k in enumerate(_cells(off))}
+    both = [(i, where[k]) for i, k in enumerate(_cells(on)) if k in where]
+    assert len(both) >= 10
+    i, j = np.array(both).T
+    weight = np.minimum(on.antipodal_score[i] / ANTIPODAL_SCALE, 1.0)
+    assert (weight < 1.0).any() and (weight == 1.0).any()  # both kinds of cell are compared
+    np.testing.assert_allclose(on.score[i], off.score[j] * weight, rtol=1e-5, atol=1e-6)
+    prior = [
+        planner.plan(cloud.points, hand="parallel_jaw", antipodal_scale=a, **kw) for a in (0, 1)
+    ]
+    np.testing.assert_array_equal(prior[0].grasps.score, prior[1].grasps.score)
+    with pytest.raises(InvalidParameterError, match="antipodal_scale"):
+        planner.plan(cloud.points, antipodal_scale=1.5)
 
 
 def test_exploit_returns_only_grasps_at_or_above_min_score(planner: Planner):
