@@ -69,11 +69,12 @@ CENTROID_SCALE = 0.06
 #: s < 0.4 and failed 2-3 times as often as those above 0.6 (README). 0 turns it off.
 ANTIPODAL_SCALE = 0.6
 #: Exploit mode with a decision model returns only grasps whose ranking score (the model's
-#: success probability times the lever-arm weight) reaches this by default: below it the model
-#: predicts a failure, and trying one costs the cell more time than stopping, pushing or asking
-#: for help. In the simulator it raised success per trial by 3.5-4.8 points for 1-3 % fewer
-#: picks and more picks per hour (README). A request's ``min_score`` overrides it, for either
-#: ranking; the antipodal prior's scores are not probabilities and are not cut by default.
+#: success probability times the lever-arm and antipodal weights) reaches this by default:
+#: below it the model predicts a failure, and trying one costs the cell more time than
+#: stopping, pushing or asking for help. In the simulator it raised success per trial by
+#: 3.5-4.8 points for 1-3 % fewer picks and more picks per hour (README). A request's
+#: ``min_score`` overrides it, for either ranking; the antipodal prior's scores are not
+#: probabilities and are not cut by default.
 MIN_SCORE = 0.5
 
 
