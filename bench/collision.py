@@ -21,9 +21,9 @@ import trimesh
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import full_resolution, table, write_section  # noqa: E402
 
-from multigrasp.service import collision  # noqa: E402
-from multigrasp.service.planner import Planner  # noqa: E402
-from multigrasp.service.preprocess import preprocess  # noqa: E402
+from multigrasp.planning import collision  # noqa: E402
+from multigrasp.planning.planner import Planner  # noqa: E402
+from multigrasp.planning.preprocess import preprocess  # noqa: E402
 from multigrasp.sim.scenes import make_scene  # noqa: E402
 
 

@@ -19,7 +19,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import full_resolution, peak_rss_mb, table, write_section  # noqa: E402
 
-from multigrasp.service.planner import Planner  # noqa: E402
+from multigrasp.planning.planner import Planner  # noqa: E402
 from multigrasp.sim.scenes import make_scene  # noqa: E402
 
 STAGES = ["preprocess", "representation", "decision", "candidates", "collision", "nms", "verify"]

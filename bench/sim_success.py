@@ -35,7 +35,7 @@ from _results import table, write_section  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = ROOT / "models" / "weights"
-CLI = [sys.executable, "-m", "multigrasp.service.cli"]
+CLI = [sys.executable, "-m", "multigrasp.cli"]
 
 
 def _train(trials: list[str], out: Path, *extra: str) -> dict:

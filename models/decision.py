@@ -31,6 +31,8 @@ from torch import nn
 from multigrasp.errors import CheckpointError
 
 WEIGHTS_FILE = "model.safetensors"
+#: Shipped checkpoints live in models/weights/<hand>/.
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 CARD_FILE = "model_card.json"
 _REQUIRED_CARD = ("hand", "num_angles", "num_depths", "num_types", "hidden")
 

@@ -155,7 +155,7 @@ class Dims:
 def hand_dims(hand: str) -> Dims:
     """A, D of the planner's representation and C of the shipped hand ``hand``.
 
-    These are what :class:`~multigrasp.service.planner.Planner` passes to ``load_checkpoint``,
+    These are what :class:`~multigrasp.planning.planner.Planner` passes to ``load_checkpoint``,
     so a model trained with them loads in the planner.
 
     Raises:

@@ -1,1 +1,1 @@
-"""multigrasp.service."""
+"""multigrasp.service: the HTTP layer (FastAPI app, schemas, worker pool, settings)."""

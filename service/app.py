@@ -52,8 +52,8 @@ from multigrasp.errors import (
     UnknownHandError,
 )
 from multigrasp.hands import Hand, get_hand, shipped_profiles
+from multigrasp.planning.planner import resolve_inline_hand
 from multigrasp.service import schemas
-from multigrasp.service.planner import resolve_inline_hand
 from multigrasp.service.pool import PoolFullError, WorkerPool
 from multigrasp.service.settings import Settings
 from multigrasp.trials import Trial, TrialConflictError, TrialStore
@@ -226,7 +226,7 @@ class Service:
     """What the lifespan loads once; route functions get it through ``get_service``."""
 
     settings: Settings
-    planner: Any  # multigrasp.service.planner.Planner (imported lazily: torch)
+    planner: Any  # multigrasp.planning.planner.Planner (imported lazily: torch)
     hands: dict[str, Hand]
     store: TrialStore
     pool: WorkerPool
@@ -243,7 +243,7 @@ class Service:
 
 def _load_planner(settings: Settings) -> tuple[Any, dict[str, Hand]]:
     """The planner, the shipped hands and their decision models (slow: imports torch)."""
-    from multigrasp.service.planner import Planner
+    from multigrasp.planning.planner import Planner
 
     planner = Planner()
     names = settings.preload_hands or shipped_profiles()
@@ -437,8 +437,8 @@ def plan_job(
     file: tuple[bytes, str] | None = None,
 ) -> dict:
     """Decode, plan and build the response body; runs on a planner thread."""
-    from multigrasp.service.cloud_io import load_cloud_bytes
-    from multigrasp.service.response import plan_response
+    from multigrasp.planning.cloud_io import load_cloud_bytes
+    from multigrasp.planning.response import plan_response
 
     max_points = service.settings.max_points
     if file is not None:

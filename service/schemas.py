@@ -1,7 +1,7 @@
 """Pydantic models of the HTTP API (DESIGN §9): the single source of its schema.
 
 Requests are strict: unknown fields, NaN and ±Inf are refused with a 422 that names the field
-path. Responses mirror :func:`multigrasp.service.response.plan_response` field for field; the
+path. Responses mirror :func:`multigrasp.planning.response.plan_response` field for field; the
 service returns that dict as is and these models only document it (a test keeps them equal).
 Units: metres, radians; poses are ``{position, rotation (3×3, columns = frame axes),
 quaternion [x, y, z, w]}`` in the cloud (camera) frame.
@@ -13,7 +13,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from multigrasp.service.planner import ANTIPODAL_SCALE, CENTROID_SCALE, MIN_ANTIPODAL, MIN_SCORE
+from multigrasp.planning.planner import ANTIPODAL_SCALE, CENTROID_SCALE, MIN_ANTIPODAL, MIN_SCORE
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 Vec4 = Annotated[list[float], Field(min_length=4, max_length=4)]

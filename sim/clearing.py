@@ -464,7 +464,8 @@ _WORKER: dict = {}  # per process: the policy's planner, hand and object pool
 
 
 def _init_worker(policy: Policy, objects: ObjectSource) -> None:
-    from multigrasp.service.planner import WEIGHTS_DIR, Planner
+    from multigrasp.models.decision import WEIGHTS_DIR
+    from multigrasp.planning.planner import Planner
 
     weights = policy.weights or WEIGHTS_DIR
     planner = _WORKER.get("planner")

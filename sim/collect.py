@@ -152,9 +152,8 @@ def _require_checkpoint(hand: str, weights: str | None) -> None:
     Raises:
         CheckpointError: none under ``<weights or the shipped weights>/<hand>``, or unusable.
     """
-    from multigrasp.models.decision import load_checkpoint
+    from multigrasp.models.decision import WEIGHTS_DIR, load_checkpoint
     from multigrasp.models.train import hand_dims
-    from multigrasp.service.planner import WEIGHTS_DIR
 
     dims = hand_dims(hand)
     root = Path(weights) if weights is not None else WEIGHTS_DIR

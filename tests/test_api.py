@@ -16,10 +16,10 @@ import pytest
 import yaml
 from fastapi.testclient import TestClient
 
+from multigrasp.cli import main as cli_main
+from multigrasp.cli import openapi_yaml
 from multigrasp.service import schemas
 from multigrasp.service.app import create_app
-from multigrasp.service.cli import main as cli_main
-from multigrasp.service.cli import openapi_yaml
 from multigrasp.service.settings import Settings
 from multigrasp.sim.scenes import make_scene
 

@@ -203,7 +203,7 @@ _BLOCKED = textwrap.dedent(
         print("trial", c.record_trial(grasps[0], success=True).created)
     bad = sorted(m for m in sys.modules if m.split(".")[0] in BLOCK)
     assert not bad, bad
-    assert not any(m.startswith("multigrasp.service") for m in sys.modules)
+    assert not any(m.startswith(("multigrasp.service", "multigrasp.planning")) for m in sys.modules)
     """
 )
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from multigrasp.hands import get_hand
-from multigrasp.service import collision
-from multigrasp.service.grasps import frame_pose
-from multigrasp.service.preprocess import preprocess
+from multigrasp.planning import collision
+from multigrasp.planning.grasps import frame_pose
+from multigrasp.planning.preprocess import preprocess
 
 #: Grasp frame columns: x (approach) = +z, away from the camera; y (closing) = +x; z = +y.
 TOP_DOWN = np.array([[0.0, 0, 1], [1, 0, 0], [0, 1, 0]]).T

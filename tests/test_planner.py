@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from multigrasp.cli import main as cli_main
 from multigrasp.errors import (
     EmptyWorkspaceError,
     InvalidCloudError,
@@ -16,9 +17,8 @@ from multigrasp.errors import (
     UnknownHandError,
 )
 from multigrasp.hands import get_hand
-from multigrasp.service import collision
-from multigrasp.service.cli import main as cli_main
-from multigrasp.service.planner import (
+from multigrasp.planning import collision
+from multigrasp.planning.planner import (
     ANTIPODAL_SCALE,
     MIN_ANTIPODAL,
     MIN_SCORE,
@@ -27,8 +27,8 @@ from multigrasp.service.planner import (
     centroid_weight,
     thumb_side,
 )
-from multigrasp.service.preprocess import object_segments, preprocess, select_seeds
-from multigrasp.service.response import plan_response
+from multigrasp.planning.preprocess import object_segments, preprocess, select_seeds
+from multigrasp.planning.response import plan_response
 from multigrasp.sim.camera import SIM_STREAM, DepthCamera, look_at
 from multigrasp.sim.objects import SimObject
 from multigrasp.sim.scenes import Scene, _camera_pose, make_scene, make_table
@@ -476,7 +476,7 @@ def test_shipped_inspire_model_is_the_default(planner: Planner):
 def test_second_pass_when_the_best_cells_collide(planner: Planner, monkeypatch):
     """When fewer than top_k of the first pass's candidates (each seed's best cell) survive
     collision, other cells of the same seeds get a second pass: more valid, distinct grasps."""
-    import multigrasp.service.planner as planner_module
+    import multigrasp.planning.planner as planner_module
 
     _, cloud = _scene(6, 8)
     kw = dict(camera_pose=cloud.camera_pose, seed=0, num_seeds=256, top_k=100, max_candidates=60)

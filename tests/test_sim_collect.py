@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 import trimesh
 
+from multigrasp.cli import main
 from multigrasp.hands.hand import get_hand
 from multigrasp.models.features import NEIGHBOURS, unpack_neighbourhood
-from multigrasp.service.cli import main
 from multigrasp.sim.clearing import (
     _THREAD_VARS,
     POLICIES,

@@ -281,7 +281,7 @@ def test_random_trials_stay_stable(inspire):
 @pytest.mark.slow
 def test_planner_grasps_run_in_sim(inspire):
     """End to end: render, plan (camera frame), execute; some planned grasps hold."""
-    from multigrasp.service.planner import Planner
+    from multigrasp.planning.planner import Planner
 
     planner, results = Planner(), []
     for s in range(3):

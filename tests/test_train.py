@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from multigrasp.cli import main as cli_main
 from multigrasp.models.decision import CARD_FILE, load_checkpoint
 from multigrasp.models.evaluate import auc, evaluate_checkpoint, learning_curve, plot_curve
 from multigrasp.models.train import (
@@ -19,7 +20,6 @@ from multigrasp.models.train import (
     subset,
     train,
 )
-from multigrasp.service.cli import main as cli_main
 from multigrasp.trials import Trial, TrialStore
 
 HAND = "inspire"
@@ -157,7 +157,7 @@ def test_mismatched_representation_shape_is_refused(tmp_path):
 
 
 def test_planner_uses_the_trained_checkpoint(trained):
-    from multigrasp.service.planner import Planner
+    from multigrasp.planning.planner import Planner
 
     _, out = trained
     rng = np.random.default_rng(0)
@@ -202,7 +202,7 @@ def _write_points_store(path, n: int = 300, seed: int = 0, joint: bool = False) 
 
 def _assert_plans_with(weights_dir) -> None:
     """The planner loads the checkpoint under ``weights_dir`` and ranks a box with it."""
-    from multigrasp.service.planner import Planner
+    from multigrasp.planning.planner import Planner
 
     rng = np.random.default_rng(0)
     box = rng.uniform([-0.02, -0.02, 0.46], [0.02, 0.02, 0.5], (4000, 3))

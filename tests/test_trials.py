@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
+from multigrasp.cli import main as cli_main
 from multigrasp.service.app import create_app
-from multigrasp.service.cli import main as cli_main
 from multigrasp.service.settings import Settings
 from multigrasp.trials import Trial, TrialConflictError, TrialStore, export
 

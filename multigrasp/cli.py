@@ -442,9 +442,9 @@ def _hand_spec(text: str):
 
 
 def _cmd_plan(args) -> int:
-    from multigrasp.service.cloud_io import load_cloud
-    from multigrasp.service.planner import Planner
-    from multigrasp.service.response import plan_response
+    from multigrasp.planning.cloud_io import load_cloud
+    from multigrasp.planning.planner import Planner
+    from multigrasp.planning.response import plan_response
 
     points, colors = load_cloud(args.cloud)
     planner = Planner()

@@ -30,7 +30,7 @@ import fcl
 import numpy as np
 from scipy.spatial import cKDTree
 
-from multigrasp.service.preprocess import SceneCloud, inside_view
+from multigrasp.planning.preprocess import SceneCloud, inside_view
 
 #: Exact-check sweep step (m). Between two steps a swept capsule of radius r leaves a gap of
 #: r - sqrt(r^2 - (s/2)^2): 0.4 mm for the Inspire's 8 mm fingers.

@@ -23,7 +23,7 @@ from scipy.spatial.transform import Rotation
 from multigrasp.errors import InvalidParameterError
 from multigrasp.hands.hand import Hand, get_hand
 from multigrasp.hands.profile import shipped_profiles
-from multigrasp.models.decision import DecisionPolicy, load_checkpoint
+from multigrasp.models.decision import WEIGHTS_DIR, DecisionPolicy, load_checkpoint
 from multigrasp.models.features import model_inputs, needs_points, seed_neighbourhoods
 from multigrasp.models.representation.analytic import (
     OUTLINE_HALF_WINDOW,
@@ -34,18 +34,15 @@ from multigrasp.models.representation.analytic import (
     friction_score,
 )
 from multigrasp.models.representation.base import Representation, grasp_rotation
-from multigrasp.service import collision
-from multigrasp.service.grasps import GraspArray, frame_pose
-from multigrasp.service.preprocess import (
+from multigrasp.planning import collision
+from multigrasp.planning.grasps import GraspArray, frame_pose
+from multigrasp.planning.preprocess import (
     SceneCloud,
     Workspace,
     object_segments,
     preprocess,
     select_seeds,
 )
-
-#: Shipped checkpoints live in models/weights/<hand>/.
-WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "models" / "weights"
 
 Mode = Literal["exploit", "explore"]
 #: Relative score given up per depth index short of the deepest under the antipodal prior:

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from multigrasp.service.collision import posed_primitives
-from multigrasp.service.grasps import pose_dict
-from multigrasp.service.planner import PlanResult
+from multigrasp.planning.collision import posed_primitives
+from multigrasp.planning.grasps import pose_dict
+from multigrasp.planning.planner import PlanResult
 
 
 def _round(x, nd: int = 6):
