@@ -27,7 +27,16 @@ def _pose_arg(text: str) -> np.ndarray:
     if p.suffix == ".npy" and p.is_file():
         return np.load(p, allow_pickle=False)
     if p.suffix == ".json" and p.is_file():
-        return np.asarray(json.loads(p.read_text()), np.float64)
+        # A bare 4×4 or an object holding one: the sidecar `sim render` writes.
+        data = json.loads(p.read_text())
+        if isinstance(data, dict):
+            if "camera_pose" not in data:
+                raise argparse.ArgumentTypeError(f"{p} has no 'camera_pose' key")
+            data = data["camera_pose"]
+        pose = np.asarray(data, np.float64)
+        if pose.shape != (4, 4):
+            raise argparse.ArgumentTypeError(f"{p}: camera pose must be 4×4, got {pose.shape}")
+        return pose
     return np.asarray(_floats(text, 16, "--camera-pose"), np.float64).reshape(4, 4)
 
 
@@ -153,6 +162,10 @@ def _add_sim_commands(sub) -> None:
     )
     ben.add_argument("--json", default=None, metavar="OUT", help="also write the summary here")
     ben.set_defaults(func=_cmd_sim_bench)
+
+    from multigrasp.sim.render import register as register_render
+
+    register_render(ssub)
 
 
 def _check_objects(objects: str, categories=None) -> bool:
