@@ -79,6 +79,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     plan.add_argument("--json", action="store_true", help="print the API response body")
     plan.add_argument("--geometry", action="store_true", help="include posed collision geometry")
+    plan.add_argument(
+        "--html",
+        default=None,
+        metavar="OUT.html",
+        help="also write the plan as one standalone viewer page (cloud, hands, ranked list)",
+    )
     plan.set_defaults(func=_cmd_plan)
     _add_service_commands(sub)
     _add_sim_commands(sub)
@@ -478,12 +484,21 @@ def _cmd_plan(args) -> int:
         min_score=args.min_score,
     )
     body = plan_response(result, include_geometry=args.geometry)
+    if args.html:
+        _write_html(args.html, plan_response(result, include_geometry=True), points, args.cloud)
     if args.json:
         json.dump(body, sys.stdout)
         sys.stdout.write("\n")
         return 0
     print(_table(body))
     return 0
+
+
+def _write_html(out: str, body: dict, points: np.ndarray, cloud: str) -> None:
+    from multigrasp.viewer import standalone_html
+
+    Path(out).write_text(standalone_html(body, points, Path(cloud).name), encoding="utf-8")
+    print(f"wrote {out}", file=sys.stderr)
 
 
 def _table(body: dict) -> str:

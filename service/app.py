@@ -53,7 +53,7 @@ from multigrasp.errors import (
 )
 from multigrasp.hands import Hand, get_hand, shipped_profiles
 from multigrasp.planning.planner import resolve_inline_hand
-from multigrasp.service import schemas
+from multigrasp.service import schemas, viewer
 from multigrasp.service.pool import PoolFullError, WorkerPool
 from multigrasp.service.settings import Settings
 from multigrasp.trials import Trial, TrialConflictError, TrialStore
@@ -801,6 +801,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     _install_error_handlers(app)
     _add_probes(app)
     app.include_router(build_router())
+    app.include_router(viewer.router)
     app.add_middleware(_MetricsMiddleware, metrics=metrics)
     app.openapi = lambda: build_openapi(app)
     return app
