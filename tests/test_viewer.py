@@ -204,3 +204,38 @@ def test_standalone_html_in_chromium(browser, tmp_path):
     assert px["lit"] > 0.2 * px["total"] and px["orange"] > 200, px
     assert bad == [], bad
     page.close()
+
+
+@pytest.mark.browser
+def test_viewer_reads_dropped_files(browser, server, tmp_path):
+    """The file picker takes .npy, .pcd and .ply (and a pose .json beside the cloud)."""
+    import open3d as o3d
+
+    from multigrasp.examples import sample
+
+    points, pose = sample("tabletop")
+    pts = points[:5000]
+    np.save(tmp_path / "cloud.npy", pts.astype(np.float64))
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts.astype(np.float64)))
+    o3d.io.write_point_cloud(str(tmp_path / "cloud.pcd"), pcd, write_ascii=False)
+    (tmp_path / "cloud.json").write_text(json.dumps({"camera_pose": pose.tolist()}))
+    page = browser.new_page()
+    bad = _watch(page)
+    page.goto(f"{server}/viewer")
+    page.wait_for_selector("body[data-status=ready]", timeout=20_000)
+    for name in ("cloud.npy", "cloud.pcd"):
+        page.set_input_files("#file", [str(tmp_path / name), str(tmp_path / "cloud.json")])
+        page.wait_for_function(
+            f"document.querySelector('#cloud-info').textContent.startsWith('{name}')"
+        )
+        assert "5000 points" in page.inner_text("#cloud-info")
+        np.testing.assert_allclose(json.loads(page.input_value("#pose")), pose, atol=1e-6)
+    page.set_input_files("#file", [str(sample_path("clutter"))])  # no pose: the field clears
+    page.wait_for_function("document.querySelector('#cloud-info').textContent.startsWith('clutter')")
+    assert page.input_value("#pose") == ""
+    # Without the token the plan is refused and the page says why.
+    page.click("#plan")
+    page.wait_for_selector("body[data-status=error]", timeout=20_000)
+    assert "401" in page.inner_text("#status")
+    assert [b for b in bad if b[0] != 401] == [], bad
+    page.close()
