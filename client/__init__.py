@@ -5,6 +5,13 @@
 ``multigrasp.client.robots`` (imported separately).
 """
 
+try:
+    import httpx  # noqa: F401 - the SDK's one transport; name the extra when it is missing
+except ModuleNotFoundError as exc:
+    raise ModuleNotFoundError(
+        "multigrasp.client needs httpx: pip install 'multigrasp[client]'", name="httpx"
+    ) from exc
+
 from ._builder import RequestBuilder, RetryPolicy, encode_points
 from ._client import AsyncGraspClient, GraspClient
 from .errors import ApiError, MultigraspClientError, TimeoutError, TransportError

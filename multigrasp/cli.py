@@ -145,10 +145,16 @@ def _add_sim_commands(sub) -> None:
     col.set_defaults(func=_cmd_sim_collect)
 
     ben = ssub.add_parser("bench", help="clear N plates with a policy and report success")
-    ben.add_argument("--policy", choices=["model", "explore", "two-finger"], default="model")
+    ben.add_argument(
+        "--policy",
+        choices=["model", "explore", "two-finger"],
+        default="model",
+        help="model: the shipped decision model (exploit); explore: the paper's data-collection "
+        "policy; two-finger: the parallel-jaw baseline",
+    )
     ben.add_argument("--objects", default="builtin", help=_OBJECTS_HELP)
     ben.add_argument("--scenes", type=int, default=10, help="plates to clear")
-    ben.add_argument("--seed", type=int, default=0)
+    ben.add_argument("--seed", type=int, default=0, help="run seed (same seed, same plates)")
     ben.add_argument("--workers", type=int, default=2, help="processes clearing plates")
     ben.add_argument(
         "--weights",
@@ -169,7 +175,7 @@ def _add_sim_commands(sub) -> None:
     ben.add_argument("--json", default=None, metavar="OUT", help="also write the summary here")
     ben.set_defaults(func=_cmd_sim_bench)
 
-    from multigrasp.sim.render import register as register_render
+    from multigrasp.cli_render import register as register_render
 
     register_render(ssub)
 
@@ -356,7 +362,7 @@ def _add_training_commands(sub) -> None:
 
     ev = sub.add_parser("evaluate", help="held-out metrics of a decision-model checkpoint")
     ev.add_argument("--trials", required=True, help="the trial store (SQLite)")
-    ev.add_argument("--hand", default="inspire")
+    ev.add_argument("--hand", default="inspire", help="shipped hand profile name")
     ev.add_argument("--checkpoint", required=True, help="folder with model.safetensors + card")
     ev.add_argument(
         "--all", action="store_true", help="every trial of the store, not the card's held-out"
@@ -366,12 +372,14 @@ def _add_training_commands(sub) -> None:
 
     lc = sub.add_parser("learning-curve", help="held-out accuracy vs. training size")
     lc.add_argument("--trials", required=True, help="the trial store (SQLite)")
-    lc.add_argument("--hand", default="inspire")
+    lc.add_argument("--hand", default="inspire", help="shipped hand profile name")
     lc.add_argument("--sizes", type=int, nargs="+", default=None, help="training sizes")
     lc.add_argument("--repeats", type=int, default=3, help="random subsets per size")
-    lc.add_argument("--epochs", type=int, default=20)
-    lc.add_argument("--seed", type=int, default=0)
-    lc.add_argument("--holdout", type=int, default=None)
+    lc.add_argument("--epochs", type=int, default=20, help="training epochs per model")
+    lc.add_argument("--seed", type=int, default=0, help="seeds the split, subsets and training")
+    lc.add_argument(
+        "--holdout", type=int, default=None, help="held-out trials (500, or 10%% below 1000)"
+    )
     lc.add_argument("--png", default=None, help="also write the plot here")
     lc.set_defaults(func=_cmd_learning_curve)
 
@@ -502,12 +510,14 @@ def _write_html(out: str, body: dict, points: np.ndarray, cloud: str) -> None:
 
 
 def _table(body: dict) -> str:
-    lines = [f"{'rank':>4}  {'type':<16} {'score':>6} {'width':>7}  position (m)"]
+    head = f"{'rank':>4}  {'type':<16} {'score':>6} {'width':>7}  {'position (m)':<24}"
+    lines = [head + "approach (grasp x axis)"]
     for g in body["grasps"]:
         x, y, z = g["grasp_pose"]["position"]
+        ax, ay, az = (row[0] for row in g["grasp_pose"]["rotation"])  # column 0: approach
         lines.append(
             f"{g['rank']:>4}  {g['grasp_type']:<16} {g['score']:6.3f} {g['width']:7.4f}  "
-            f"[{x:+.3f} {y:+.3f} {z:+.3f}]"
+            f"[{x:+.3f} {y:+.3f} {z:+.3f}]  [{ax:+.2f} {ay:+.2f} {az:+.2f}]"
         )
     if not body["grasps"]:
         lines.append("  (no collision-free grasp scoring at least --min-score found)")
@@ -519,6 +529,16 @@ def _table(body: dict) -> str:
     return "\n".join(lines)
 
 
+#: Top-level module → the extra of pyproject.toml that installs it.
+_EXTRAS = {
+    **dict.fromkeys(("fastapi", "starlette", "uvicorn", "multipart"), "server"),
+    "prometheus_client": "server",
+    "httpx": "client",
+    **dict.fromkeys(("mujoco", "tqdm", "matplotlib", "manifold3d", "rtree", "vhacdx"), "sim"),
+    **dict.fromkeys(("serial", "pymodbus"), "robots"),
+}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -527,6 +547,23 @@ def main(argv: list[str] | None = None) -> int:
     except MultigraspError as exc:
         print(f"multigrasp: error ({exc.code}): {exc.detail}", file=sys.stderr)
         return 2
+    except ModuleNotFoundError as exc:
+        extra = _EXTRAS.get((exc.name or "").split(".")[0])
+        if extra is None:
+            raise
+        print(
+            f"multigrasp: error: `multigrasp {args.command}` needs the {extra!r} extra "
+            f"(module {exc.name} is missing): pip install 'multigrasp[{extra}]'",
+            file=sys.stderr,
+        )
+        return 2
+    except BrokenPipeError:
+        # The reader went away (`multigrasp plan --json | head`): end quietly. Python's own
+        # flush of stdout at exit would raise again, so stdout now points at /dev/null.
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
 
 
 if __name__ == "__main__":

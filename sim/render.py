@@ -1,5 +1,5 @@
-"""`multigrasp sim render`: one simulated depth-camera cloud written as a PLY file plus its camera
-pose in a sidecar JSON, the input a user's own camera would give the planner.
+"""One simulated depth-camera cloud written as a PLY file plus its camera pose in a sidecar JSON,
+the input a user's own camera would give the planner (`multigrasp sim render`).
 
 The cloud is what the simulator's overhead D415-like camera sees of a table-top scene
 (``sim.scenes``): camera frame (OpenCV axes: x right, y down, z forward), metres, depth noise and
@@ -18,7 +18,7 @@ import open3d as o3d
 
 from .scenes import Scene, make_scene
 
-__all__ = ["render_cloud", "register", "sidecar_path", "write_sample"]
+__all__ = ["render_cloud", "sidecar_path", "write_sample"]
 
 
 def render_cloud(
@@ -81,71 +81,3 @@ def write_sample(
     rest = "".join(f',\n "{k}": {json.dumps(v)}' for k, v in (meta or {}).items())
     side.write_text(f'{{\n "camera_pose": [\n  {rows}\n ]{rest}\n}}\n')
     return side
-
-
-def _cmd_render(args) -> int:
-    import sys
-
-    if args.num_objects < 1 or (args.max_points is not None and args.max_points < 100):
-        print("multigrasp: error: --num-objects must be >= 1, --max-points >= 100", file=sys.stderr)
-        return 2
-    try:
-        points, pose, scene = render_cloud(
-            args.seed, args.num_objects, args.objects, args.categories, args.max_points
-        )
-    except ValueError as exc:
-        print(f"multigrasp: error: {exc}", file=sys.stderr)
-        return 2
-    meta = {
-        "frame": "camera (OpenCV: x right, y down, z forward), metres",
-        "objects": [o.name for o in scene.objects],
-        "source": {
-            "command": "multigrasp sim render",
-            "objects": args.objects,
-            "seed": args.seed,
-            "num_objects": args.num_objects,
-            "categories": args.categories,
-            "max_points": args.max_points,
-        },
-    }
-    try:
-        side = write_sample(args.out, points, pose, meta)
-    except (OSError, ValueError) as exc:
-        print(f"multigrasp: error: {exc}", file=sys.stderr)
-        return 2
-    print(f"wrote {args.out} ({len(points)} points) and {side}", file=sys.stderr)
-    return 0
-
-
-def register(sim_subparsers) -> None:
-    """Add ``render`` to the ``multigrasp sim`` subcommands."""
-    from multigrasp.sim.objects import CATEGORIES
-
-    r = sim_subparsers.add_parser(
-        "render", help="render one simulated camera cloud to PLY + camera-pose JSON"
-    )
-    r.add_argument(
-        "--objects",
-        default="builtin",
-        help="'builtin' (procedural objects) or a folder of meshes (OBJ, STL, PLY, OFF, GLB, "
-        "glTF) and URDFs",
-    )
-    r.add_argument("--num-objects", type=int, default=4, help="objects on the table")
-    r.add_argument(
-        "--categories",
-        nargs="+",
-        default=None,
-        choices=list(CATEGORIES),
-        help="builtin categories to draw from (default all)",
-    )
-    r.add_argument("--seed", type=int, default=0, help="scene seed: same seed, same cloud")
-    r.add_argument(
-        "--max-points",
-        type=int,
-        default=None,
-        help="keep at most N points (uniform subsample; default all, ~100k)",
-    )
-    r.add_argument(
-        "--out", required=True, help="the PLY to write; its camera pose goes to <stem>.json"
-    )
-    r.set_defaults(func=_cmd_render)
