@@ -778,7 +778,7 @@ components:
       type: object
     PlanOptionsIn:
       additionalProperties: false
-      description: The planner options of DESIGN §9 (the fields of ``PlanOptions``).
+      description: The planner options of docs/design.md §9 (the fields of ``PlanOptions``).
       properties:
         hand:
           anyOf:
@@ -1265,7 +1265,7 @@ components:
       title: RepresentationInfo
     TrialIn:
       additionalProperties: false
-      description: One executed grasp and its outcome (DESIGN §12); the indices come from the grasp.
+      description: One executed grasp and its outcome (docs/design.md §12); the indices come from the grasp.
       examples:
       - angle_index: 3
         depth_index: 1

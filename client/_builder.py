@@ -75,7 +75,7 @@ def _listify(value):
 
 
 class RequestBuilder:
-    """Builds the requests of the API (DESIGN §9) and decodes its answers."""
+    """Builds the requests of the API (docs/design.md §9) and decodes its answers."""
 
     def __init__(self, base_url: str, token: str | None = None, user_agent: str | None = None):
         self.base_url = base_url.rstrip("/")

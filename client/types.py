@@ -1,6 +1,6 @@
 """Typed results of the SDK: ``Grasp`` (one, pydantic) and ``GraspSet`` (many, array-backed).
 
-Conventions (DESIGN §4): metres, radians; grasp frame x = approach, y = closing, z = x × y;
+Conventions (docs/design.md §4): metres, radians; grasp frame x = approach, y = closing, z = x × y;
 rotations are 3×3 with the frame axes as columns, in the cloud (camera) frame.
 """
 

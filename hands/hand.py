@@ -1,6 +1,6 @@
 """The runtime hand: postures per grasp type and width, posed collision geometry, actuator map.
 
-Conventions (DESIGN §4):
+Conventions (docs/design.md §4):
 
 * Wrist frame: origin at the arm flange face, +z from the wrist toward the fingertips, +x the
   palm normal (fingers curl toward +x), +y = z × x (the thumb's side of the palm).

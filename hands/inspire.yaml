@@ -1,4 +1,4 @@
-# Inspire RH56DFX right hand (DESIGN §6). Public facts: dexsuite dex-urdf inspire_hand_right.
+# Inspire RH56DFX right hand (docs/design.md §6). Public facts: dexsuite dex-urdf inspire_hand_right.
 #
 # Wrist frame: origin at the arm flange face, +z from the wrist toward the fingertips, +x the palm
 # normal (fingers curl toward +x), +y = z x x (toward the thumb's side of the palm). Metres, rad.

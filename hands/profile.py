@@ -1,4 +1,4 @@
-"""Hand profiles: the pydantic schema of one hand, loaded from YAML (DESIGN §6).
+"""Hand profiles: the pydantic schema of one hand, loaded from YAML (docs/design.md §6).
 
 A profile is the single source of truth of a hand: its links (collision capsules and boxes in
 each link's frame), the joint tree with limits and couplings, the actuators and their device

@@ -1,7 +1,8 @@
 """Decision model: a seed's circular antipodal representation → logits per (angle, depth, type).
 
-DESIGN §7 / the paper's decision model: seven fully connected layers with one skip connection,
-input A×D×2 (scores, widths / max_width), output logits A×D×C for the hand's C grasp types.
+docs/design.md §7, the paper's decision model: seven fully connected layers with one skip
+connection, input A×D×2 (scores, widths / max_width), output logits A×D×C for the hand's C grasp
+types.
 Trained with binary cross-entropy on the one tried cell per trial; every other cell is masked.
 
 ``angle_shared`` (ours, not the paper's): the representation is circular, so turning the grasp

@@ -1,4 +1,4 @@
-"""Training of the decision model from the trial store (DESIGN §7, §12; the paper's training).
+"""Training of the decision model from the trial store (the paper's; docs/design.md §7, §12).
 
 A hand's trials are read from the SQLite store, sorted by ``trial_id`` (so the split does not
 depend on insertion order), and split by a seeded permutation into a held-out evaluation set

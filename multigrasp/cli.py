@@ -318,7 +318,7 @@ def _cmd_trials_export(args) -> int:
 
 
 def _add_training_commands(sub) -> None:
-    """`train`, `evaluate` and `learning-curve` (the decision model, DESIGN §7)."""
+    """`train`, `evaluate` and `learning-curve` (the decision model, docs/design.md §7)."""
     train = sub.add_parser("train", help="train a hand's decision model from the trial store")
     train.add_argument(
         "--trials", required=True, nargs="+", help="the trial store(s) (SQLite; several pool)"

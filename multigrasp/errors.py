@@ -1,7 +1,7 @@
 """The exception tree every layer raises for bad input.
 
 Each error carries a stable machine-readable ``code`` so the service can map it to an
-``application/problem+json`` body (DESIGN §9) and the CLI to a one-line message.
+``application/problem+json`` body (docs/design.md §9) and the CLI to a one-line message.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The trial store of DESIGN §12: one SQLite row per executed grasp.
+"""The trial store of docs/design.md §12: one SQLite row per executed grasp.
 
 SQLite in WAL mode with ``synchronous=FULL``: :meth:`TrialStore.insert` returns only after the
 row's commit reached the disk, so an acknowledged trial survives a crash or power loss. The

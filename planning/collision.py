@@ -1,6 +1,6 @@
 """Collision detection of posed hands, and their approach corridors, against the observed scene.
 
-Two stages (DESIGN §8):
+Two stages (docs/design.md §8):
 
 1. **Batched sphere check** for all K candidates at once. Each posed hand is its conservative
    sphere cover (every point of the hand's capsules and boxes lies in a sphere; see

@@ -92,7 +92,7 @@ class GraspArray:
 
 
 def pose_dict(T: np.ndarray) -> dict:
-    """A 4×4 pose as the wire format of DESIGN §4: position, rotation, quaternion [x,y,z,w]."""
+    """A 4×4 pose in the wire format of docs/design.md §4: position, rotation, quaternion."""
     R = T[:3, :3].astype(np.float64)
     return {
         "position": [float(v) for v in T[:3, 3]],

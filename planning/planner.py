@@ -1,4 +1,4 @@
-"""The planner pipeline of DESIGN §3: one cloud in, ranked collision-free hand grasps out.
+"""The planner pipeline of docs/design.md §3: one cloud in, ranked collision-free hand grasps out.
 
 preprocess → seeds → representation → decision (or the antipodal prior) → top-K candidates →
 multi-finger pose per grasp type → collision (posed hand + approach corridor) → NMS → exact
@@ -63,13 +63,13 @@ CENTROID_SCALE = 0.06
 #: antipodal score. In the shipped exploration set the success rate climbs with s up to about
 #: 0.6 and is flat above it (0.3-0.4: 51 %, 0.4-0.5: 60 %, >= 0.6: 62-69 %); the raw-point
 #: model cannot read s off its input, and in closed-loop clutter a third of its picks had
-#: s < 0.4 and failed 2-3 times as often as those above 0.6 (README). 0 turns it off.
+#: s < 0.4 and failed 2-3 times as often as those above 0.6 (docs/experiments.md). 0: off.
 ANTIPODAL_SCALE = 0.6
 #: Exploit mode with a decision model returns only grasps whose ranking score (the model's
 #: success probability times the lever-arm and antipodal weights) reaches this by default:
 #: below it the model predicts a failure, and trying one costs the cell more time than
 #: stopping, pushing or asking for help. In the simulator it raised success per trial by
-#: 3.5-4.8 points for 1-3 % fewer picks and more picks per hour (README). A request's
+#: 3.5-4.8 points for 1-3 % fewer picks, more picks per hour (docs/experiments.md). A request's
 #: ``min_score`` overrides it, for either ranking; the antipodal prior's scores are not
 #: probabilities and are not cut by default.
 MIN_SCORE = 0.5
@@ -77,7 +77,7 @@ MIN_SCORE = 0.5
 
 @dataclass
 class PlanOptions:
-    """Everything a request may set (DESIGN §9); defaults are the shipped behaviour."""
+    """Everything a request may set (docs/design.md §9); defaults are the shipped behaviour."""
 
     hand: str | dict | Hand = "inspire"
     top_k: int = 10
@@ -656,9 +656,10 @@ def thumb_side(grasps: GraspArray, centroids: np.ndarray) -> GraspArray:
     line, width, depth) with the thumb on the other contact, and the hand's palm across the
     grasp plane. An asymmetric hand holds an object whose mass lies toward its thumb's base
     (into the web between thumb and fingers) and drops one whose mass hangs off the far edge
-    of the palm, outside the hand (README, "Thumb side", has the measurements). The thumb's
-    side is where the wrist frame's +y points (DESIGN §4); the grasp plane holds the approach
-    and the closing line, and the centroid's side of it is what the twin changes.
+    of the palm, outside the hand (docs/experiments.md, "Thumb side", has the measurements).
+    The thumb's side is where the wrist frame's +y points (docs/design.md §4); the grasp plane
+    holds the approach and the closing line, and the centroid's side of it is what the twin
+    changes.
 
     Args:
         grasps: K candidates, cloud frame; ``seed`` indexes ``centroids``.

@@ -1,5 +1,5 @@
-"""The response body of DESIGN §9, built from a PlanResult; the CLI's --json and the HTTP API
-both emit exactly this."""
+"""The response body (docs/design.md §9), built from a PlanResult; the CLI's --json and the HTTP
+API both emit exactly this."""
 
 from __future__ import annotations
 

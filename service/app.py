@@ -1,4 +1,4 @@
-"""The HTTP service of DESIGN §9, built by :func:`create_app`.
+"""The HTTP service of docs/design.md §9, built by :func:`create_app`.
 
 The lifespan loads the planner, the shipped hands and their decision models once, opens the
 trial store and starts the bounded planner pool; route functions reach them through

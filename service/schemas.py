@@ -1,4 +1,4 @@
-"""Pydantic models of the HTTP API (DESIGN §9): the single source of its schema.
+"""Pydantic models of the HTTP API (docs/design.md §9): the single source of its schema.
 
 Requests are strict: unknown fields, NaN and ±Inf are refused with a 422 that names the field
 path. Responses mirror :func:`multigrasp.planning.response.plan_response` field for field; the
@@ -58,7 +58,7 @@ class WorkspaceIn(_Request):
 
 
 class PlanOptionsIn(_Request):
-    """The planner options of DESIGN §9 (the fields of ``PlanOptions``)."""
+    """The planner options of docs/design.md §9 (the fields of ``PlanOptions``)."""
 
     hand: str | dict[str, Any] = Field(
         "inspire", description="a shipped profile name (GET /v1/hands) or an inline profile"
@@ -219,7 +219,7 @@ class PlanResponse(BaseModel):
 
 # ------------------------------------------------------------------------------------- trials
 class TrialIn(_Request):
-    """One executed grasp and its outcome (DESIGN §12); the indices come from the grasp."""
+    """One executed grasp and its outcome (docs/design.md §12); the indices come from the grasp."""
 
     model_config = ConfigDict(
         json_schema_extra={

@@ -1,4 +1,4 @@
-"""Service settings (DESIGN §9): every field is read from a ``MULTIGRASP_<NAME>`` env var.
+"""Service settings (docs/design.md §9): every field is read from a ``MULTIGRASP_<NAME>`` env var.
 
 Defaults suit one robot cell on one machine: the service binds to localhost, plans on a few
 threads, and accepts one 640×480 depth frame (307 200 points) with a wide margin.

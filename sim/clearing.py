@@ -1,4 +1,4 @@
-"""Clearing a plate (DESIGN §11): render → plan → execute the best grasp → repeat.
+"""Clearing a plate (docs/design.md §11): render → plan → execute the best grasp → repeat.
 
 One plate is a scene made from ``(seed, plate index)``; its clearing loop runs attempts until
 the table is empty or ``max_failures`` attempts in a row failed. After a success the lifted

@@ -1,5 +1,5 @@
 """Simulated data collection (``multigrasp sim collect``): the paper's exploration policy on
-many plates, every executed trial written to the SQLite trial store (DESIGN §12).
+many plates, every executed trial written to the SQLite trial store (docs/design.md §12).
 
 ``policy="model"`` collects on-policy instead: the decision model (shipped, or ``weights``)
 ranks and one of its 5 best collision-free grasps is executed (``clearing.POLICIES

@@ -1,4 +1,4 @@
-"""MJCF of a hand, generated from its profile (DESIGN §6, §11): one source of truth.
+"""MJCF of a hand, generated from its profile (docs/design.md §6, §11): one source of truth.
 
 The hand is one free-floating body tree rooted at the **wrist frame** (origin at the flange face,
 +z toward the fingertips, +x the palm normal). Every profile link becomes a body with the very

@@ -1,4 +1,4 @@
-"""The MuJoCo world of a scene: table, objects as free bodies, and the floating hand (DESIGN §11).
+"""The MuJoCo world of a scene (docs/design.md §11): table, objects as free bodies, floating hand.
 
 World frame = the scene's world frame: table top at z = 0, +z up. Each object is a free body made
 of its convex parts (mesh geoms, the collision geometry MuJoCo handles natively), with the

@@ -1,4 +1,5 @@
-"""One simulated grasp trial (DESIGN §11): pre-grasp → approach → close → lift → hold → verdict.
+"""One simulated grasp trial (docs/design.md §11): pre-grasp → approach → close → lift → hold →
+verdict.
 
 The wrist starts at the pre-grasp pose with the hand in its pre-shape (the arm's free-space
 motion is not simulated), then every motion is a force-limited servo following a target that

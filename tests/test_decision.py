@@ -1,4 +1,4 @@
-"""Decision model: shapes, masked loss, training signal, checkpoints (DESIGN §7)."""
+"""Decision model: shapes, masked loss, training signal, checkpoints (docs/design.md §7)."""
 
 from __future__ import annotations
 

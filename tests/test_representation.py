@@ -1,4 +1,4 @@
-"""Analytic circular antipodal representation on shapes with known answers (DESIGN §5)."""
+"""Analytic circular antipodal representation on shapes with known answers (docs/design.md §5)."""
 
 from __future__ import annotations
 

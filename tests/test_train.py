@@ -1,4 +1,4 @@
-"""Decision-model training and evaluation (DESIGN §7): learning, determinism, card, CLI."""
+"""Decision-model training and evaluation (docs/design.md §7): learning, determinism, card, CLI."""
 
 from __future__ import annotations
 

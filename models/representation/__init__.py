@@ -1,4 +1,4 @@
-"""multigrasp.models.representation: circular antipodal representation models (DESIGN §5)."""
+"""multigrasp.models.representation: circular antipodal representations (docs/design.md §5)."""
 
 from .analytic import AnalyticRepresentation, contact_friction, friction_score
 from .base import DEPTHS, NUM_ANGLES, Representation, grasp_angles, grasp_rotation

@@ -1,8 +1,8 @@
 """Analytic circular antipodal representation: scores and widths from the observed geometry.
 
-No weights, deterministic (DESIGN §5). For each seed, each candidate approach view (the inward
-normal plus ``num_views - 1`` views tilted by ``view_tilt`` around it), each in-plane angle and
-each depth, the parallel closing region is the slab
+No weights, deterministic (docs/design.md §5). For each seed, each candidate approach view (the
+inward normal plus ``num_views - 1`` views tilted by ``view_tilt`` around it), each in-plane angle
+and each depth, the parallel closing region is the slab
 
     x ∈ [x_min, depth],  |z| ≤ finger_half_height          (grasp frame of that angle)
 

@@ -2,8 +2,8 @@
 
 For each of M grasp points (seeds) and its approach view, an A×D grid of antipodal scores and
 minimum antipodal widths over in-plane angles θ_a = a·π/A and depths past the grasp point
-(DESIGN §4, §5). Frames follow GraspNet-1Billion: x = approach (into the object), y = closing,
-z = x × y; rotation matrices hold the frame axes as columns, in the cloud frame.
+(docs/design.md §4, §5). Frames follow GraspNet-1Billion: x = approach (into the object),
+y = closing, z = x × y; rotation matrices hold the frame axes as columns, in the cloud frame.
 """
 
 from __future__ import annotations
