@@ -9,6 +9,8 @@ from __future__ import annotations
 import os
 import sys
 
+import numpy as np
+
 from multigrasp.client import GraspClient
 from multigrasp.examples import sample
 
@@ -26,7 +28,8 @@ with GraspClient(url, token=os.environ.get("MULTIGRASP_API_TOKEN")) as client:
     )
     print(f"{len(grasps)} grasps, ranking {grasps.models['ranking']}")
     for g in grasps:
-        print(g.rank, g.grasp_type, f"{g.score:.3f}", g.hand_pose.position)
+        wrist = np.round(g.hand_pose.position, 3)  # the flange, camera frame (m)
+        print(g.rank, g.grasp_type, f"score {g.score:.3f}", "wrist at", wrist)
     if len(grasps):
         best = grasps[0]
         print("wrist pose (4×4, camera frame):")

@@ -68,17 +68,50 @@ def test_missing_extras_are_named():
     assert "client: multigrasp.client needs httpx: pip install 'multigrasp[client]'" in r.stdout
 
 
-def test_closed_pipe_ends_quietly():
+class _ClosedPipe:
+    """A stdout whose reader has gone: every write raises EPIPE, as after `| head`."""
+
+    def __init__(self, fd: int):
+        self.fd = fd
+
+    def write(self, text: str) -> int:
+        raise BrokenPipeError(32, "Broken pipe")
+
+    def flush(self) -> None:
+        pass
+
+    def fileno(self) -> int:
+        return self.fd
+
+
+def test_closed_pipe_ends_quietly(monkeypatch, capsys, tmp_path):
+    """The handler: exit 1, no traceback, and stdout's descriptor now points at /dev/null (so
+    Python's own flush at exit cannot raise again)."""
+    r, w = os.pipe()
+    try:
+        monkeypatch.setattr(sys, "stdout", _ClosedPipe(w))
+        assert main(["openapi", "--out", "-"]) == 1
+        os.write(w, b"x")  # w is /dev/null now: nothing reaches the pipe
+        os.close(w)
+        assert os.read(r, 10) == b""
+    finally:
+        os.close(r)
+    assert "Traceback" not in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_closed_pipe_ends_quietly_in_a_shell():
+    """The real thing: `multigrasp plan ... --json | head -c 64`."""
     ply = sample_path("tabletop")
-    cmd = [sys.executable, "-m", "multigrasp.cli", "plan", str(ply), "--no-collision"]
-    cmd += ["--geometry", "--top-k", "100", "--json"]  # a body far larger than a pipe's buffer
-    env = {**os.environ, "PYTHONUNBUFFERED": "0"}
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
-    assert p.stdout.read(64).startswith(b'{"request_id"')
-    p.stdout.close()  # what `| head` does
-    err = p.stderr.read().decode()
-    assert p.wait(timeout=120) == 1
-    assert "Traceback" not in err and "BrokenPipe" not in err, err
+    cmd = f"{sys.executable} -m multigrasp.cli plan {ply} --no-collision --geometry --top-k 100"
+    r = subprocess.run(
+        ["bash", "-c", f"set -o pipefail; {cmd} --json | head -c 64"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.stdout.startswith('{"request_id"') and r.returncode == 1
+    assert "Traceback" not in r.stderr and "BrokenPipe" not in r.stderr, r.stderr
 
 
 def test_table_shows_the_approach(capsys):

@@ -239,3 +239,18 @@ def test_viewer_reads_dropped_files(browser, server, tmp_path):
     assert "401" in page.inner_text("#status")
     assert [b for b in bad if b[0] != 401] == [], bad
     page.close()
+
+
+def test_http_example_scripts(server, monkeypatch, capsys):
+    """examples/plan_http.py and examples/record_trial.py against a live service with a token."""
+    import runpy
+    import sys
+
+    monkeypatch.setenv("MULTIGRASP_API_TOKEN", TOKEN)
+    monkeypatch.setattr(sys, "argv", ["plan_http.py", server, "household"])
+    runpy.run_module("multigrasp.examples.plan_http", run_name="__main__")
+    out = capsys.readouterr().out
+    assert "ranking decision-model" in out and "wrist pose" in out and "device units" in out
+    monkeypatch.setattr(sys, "argv", ["record_trial.py", server, "failure"])
+    runpy.run_module("multigrasp.examples.record_trial", run_name="__main__")
+    assert "created True, 1 stored for inspire" in capsys.readouterr().out
