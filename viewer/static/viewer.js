@@ -186,8 +186,15 @@ function showList(body) {
     li.tabIndex = 0;
     const a = approachOf(g).map((v) => fmt(v, 2)).join(' ');
     const width = g.width !== undefined ? `w ${fmt(1000 * g.width, 0)} mm` : '';
-    li.innerHTML = `<span class="rank">#${g.rank}</span> ${g.grasp_type} · score ${fmt(g.score)}` +
-      ` · ${width}<br><span class="muted">approach [${a}] · at [${g.grasp_pose.position.map((v) => fmt(v)).join(' ')}]</span>`;
+    // Text nodes only: names come from hand profiles, which a request may send inline.
+    const rank = document.createElement('span');
+    rank.className = 'rank';
+    rank.textContent = `#${g.rank}`;
+    const where = document.createElement('span');
+    where.className = 'muted';
+    where.textContent = `approach [${a}] · at [${g.grasp_pose.position.map((v) => fmt(v)).join(' ')}]`;
+    li.append(rank, ` ${g.grasp_type} · score ${fmt(g.score)} · ${width}`,
+      document.createElement('br'), where);
     li.addEventListener('click', () => select(i));
     li.addEventListener('keydown', (e) => { if (e.key === 'Enter') select(i); });
     ol.appendChild(li);
