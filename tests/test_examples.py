@@ -72,3 +72,22 @@ def test_plan_python_script(monkeypatch, capsys):
     runpy.run_module("multigrasp.examples.plan_python", run_name="__main__")
     out = capsys.readouterr().out
     assert "grasps in" in out and "approach" in out
+
+
+def test_sim_render_from_a_mesh_folder(tmp_path):
+    import trimesh
+
+    from multigrasp.planning.cloud_io import load_cloud
+
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    trimesh.creation.box(extents=(0.05, 0.04, 0.08)).export(meshes / "box.obj")
+    trimesh.creation.cylinder(radius=0.03, height=0.1).export(meshes / "can.stl")
+    out = tmp_path / "folder.ply"
+    argv = ["sim", "render", "--objects", str(meshes), "--num-objects", "2", "--seed", "4"]
+    assert main([*argv, "--out", str(out)]) == 0
+    points, _ = load_cloud(out)
+    side = json.loads(out.with_suffix(".json").read_text())
+    assert len(points) > 50_000  # a whole frame: no --max-points
+    assert set(side["objects"]) <= {"box", "can"} and len(side["objects"]) == 2
+    assert np.asarray(side["camera_pose"]).shape == (4, 4)
