@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install serve test test-all bench lint openapi clean
+.PHONY: install serve test test-all bench lint openapi clean docker docker-test
 
 install: $(STAMP)
 
@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 	$(PIP) install -q --upgrade pip
 	@# The CPU build of torch; a looser requirement would pull a multi-GB CUDA build.
 	$(PIP) install -q torch==2.13.0
-	$(PIP) install -q -e '.[dev,server,client,sim,robots]'
+	$(PIP) install -q -e '.[dev,server,client,sim,robots,postgres]'
 	touch $(STAMP)
 
 serve: install
@@ -42,3 +42,12 @@ openapi: install
 
 clean:
 	rm -rf $(VENV) build *.egg-info
+
+# The service image (docker/Dockerfile); falls back to a local Debian base where no registry can
+# be pulled from (docker/build.sh, docs/deploy.md).
+docker:
+	docker/build.sh
+
+# Build, run and check the image: healthy, non-root, a plan, a trial across a restart, a clean stop.
+docker-test: install docker
+	$(PY) -m pytest -q -m docker tests/test_docker.py

@@ -238,9 +238,9 @@ def learning_curve(
 
 
 def _sources(trials: str | Path, hand: str) -> list[str]:
-    from multigrasp.trials import TrialStore
+    from multigrasp.trials import open_store
 
-    with TrialStore(trials) as store:
+    with open_store(trials) as store:
         return store.read(hand).source.tolist()
 
 

@@ -187,15 +187,18 @@ def load_trials(
         if len(np.unique(cat.trial_id)) != len(cat):
             raise TrainingDataError("the trial stores share trial ids (the same run twice?)")
         return cat.take(np.argsort(cat.trial_id, kind="stable"))
-    return _load_store(Path(path), hand, dims, points)
+    return _load_store(path, hand, dims, points)
 
 
-def _load_store(path: Path, hand: str, dims: Dims, points: bool) -> TrialSet:
-    from multigrasp.trials import TrialStore
+def _load_store(target: str | Path, hand: str, dims: Dims, points: bool) -> TrialSet:
+    from multigrasp.trials import describe, is_url, open_store
 
-    if not path.is_file():
+    # A database URL (postgresql://...) is read as it is; a path must name an existing file.
+    path = target if is_url(target) else Path(target)
+    if not is_url(path) and not path.is_file():
         raise TrainingDataError(f"no trial store at {path}")
-    with TrialStore(path) as store:
+    path = describe(path)  # messages never show a URL's password
+    with open_store(target) as store:
         if store.count(hand) == 0:
             found = ", ".join(store.hands()) or "none"
             raise TrainingDataError(

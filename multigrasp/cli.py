@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from multigrasp import healthcheck
 from multigrasp.errors import MultigraspError
 
 _OBJECTS_HELP = "'builtin' or a folder of meshes (OBJ, STL, PLY, OFF, GLB, glTF) and URDFs"
@@ -74,6 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_service_commands(sub)
     _add_sim_commands(sub)
     _add_training_commands(sub)
+    healthcheck.register(sub)
     return parser
 
 
@@ -244,6 +246,10 @@ def _cmd_serve(args) -> int:
         if value is not None:
             os.environ[f"MULTIGRASP_{name.upper()}"] = str(value)
     settings = Settings()
+    from multigrasp.service.logs import logging_config
+
+    # On SIGTERM uvicorn stops accepting, lets in-flight requests finish (at most
+    # shutdown_timeout_s), then runs the lifespan's shutdown (the planner pool drains).
     uvicorn.run(
         "multigrasp.service.app:create_app",
         factory=True,
@@ -251,6 +257,9 @@ def _cmd_serve(args) -> int:
         port=settings.port,
         workers=settings.workers,
         log_level=settings.log_level,
+        log_config=logging_config(settings.log_level, settings.log_format),
+        access_log=False,
+        timeout_graceful_shutdown=settings.shutdown_timeout_s,
     )
     return 0
 

@@ -1,10 +1,15 @@
-"""The trial store of DESIGN §12: one SQLite row per executed grasp.
+"""The trial store of DESIGN §12: one row per executed grasp, in SQLite or PostgreSQL.
 
 SQLite in WAL mode with ``synchronous=FULL``: :meth:`TrialStore.insert` returns only after the
 row's commit reached the disk, so an acknowledged trial survives a crash or power loss. The
 representation (A×D×2 float32) is stored as a little-endian blob; the indices ``a, d, c`` and
 the outcome are columns, so training reads a hand's trials as arrays (:meth:`TrialStore.read`,
 :meth:`TrialStore.iter_batches`). A client-chosen ``trial_id`` makes a retried insert a no-op.
+
+:func:`open_store` opens either from one string: a path (or ``sqlite:///path``) is the SQLite
+file of :class:`TrialStore`; a ``postgresql://`` URL is :class:`SqlTrialStore`, the same table
+through SQLAlchemy for a fleet of cells that pools its trials. Both answer the same methods with
+the same rows.
 
 It lives beside ``errors`` in the package core, not in ``service``, because the service (which
 records trials), the simulator (which collects them) and the trainer in ``models`` (which reads
@@ -14,6 +19,7 @@ them) all use it, and ``models`` must not import ``service``.
 from __future__ import annotations
 
 import json
+import re
 import sqlite3
 import threading
 import time
@@ -155,22 +161,7 @@ class TrialStore:
         when the content matches; a different content raises TrialConflictError.
         """
         trial_id = trial.trial_id or uuid.uuid4().hex
-        A, D = trial.representation.shape[:2]
-        row = (
-            trial_id,
-            time.time(),
-            trial.hand,
-            A,
-            D,
-            trial.representation.tobytes(),
-            int(trial.angle_index),
-            int(trial.depth_index),
-            int(trial.grasp_type_index),
-            int(bool(trial.success)),
-            trial.source,
-            trial.request_id,
-            json.dumps(trial.metadata, sort_keys=True, allow_nan=False),
-        )
+        row = tuple(_insert_row(trial, trial_id).values())
         with self._lock:
             cur = self._conn.execute(
                 "INSERT INTO trials (trial_id, created_at, hand, num_angles, num_depths, "
@@ -196,18 +187,7 @@ class TrialStore:
         ).fetchone()
         if r is None:
             return None
-        return Trial(
-            hand=r[3],
-            representation=np.frombuffer(r[6], "<f4").reshape(r[4], r[5], 2),
-            angle_index=r[7],
-            depth_index=r[8],
-            grasp_type_index=r[9],
-            success=bool(r[10]),
-            source=r[11],
-            request_id=r[12],
-            metadata=json.loads(r[13]),
-            trial_id=r[1],
-        )
+        return _row_trial(r)
 
     def count(self, hand: str | None = None) -> int:
         """Number of stored trials (of one hand, or all)."""
@@ -254,6 +234,192 @@ class TrialStore:
         )
 
 
+def _row_trial(r) -> Trial:
+    """A Trial from one row in ``_COLUMNS`` order."""
+    return Trial(
+        hand=r[3],
+        representation=np.frombuffer(bytes(r[6]), "<f4").reshape(r[4], r[5], 2),
+        angle_index=r[7],
+        depth_index=r[8],
+        grasp_type_index=r[9],
+        success=bool(r[10]),
+        source=r[11],
+        request_id=r[12],
+        metadata=json.loads(r[13]),
+        trial_id=r[1],
+    )
+
+
+def _insert_row(trial: Trial, trial_id: str) -> dict[str, Any]:
+    """The column values of a new row (all but ``seq``)."""
+    A, D = trial.representation.shape[:2]
+    return dict(
+        trial_id=trial_id,
+        created_at=time.time(),
+        hand=trial.hand,
+        num_angles=A,
+        num_depths=D,
+        representation=trial.representation.tobytes(),
+        angle_index=int(trial.angle_index),
+        depth_index=int(trial.depth_index),
+        grasp_type_index=int(trial.grasp_type_index),
+        success=int(bool(trial.success)),
+        source=trial.source,
+        request_id=trial.request_id,
+        metadata=json.dumps(trial.metadata, sort_keys=True, allow_nan=False),
+    )
+
+
+def is_url(target: str | Path) -> bool:
+    """True for a database URL (``scheme://...``), False for a file path."""
+    return isinstance(target, str) and "://" in target
+
+
+def describe(target: str | Path) -> str:
+    """``target`` for messages and logs: a URL with its password masked."""
+    if not is_url(target):
+        return str(target)
+    return re.sub(r"(://[^:/@]*:)[^@/]*@", r"\1***@", str(target))
+
+
+def open_store(target: str | Path) -> TrialStore | SqlTrialStore:
+    """The trial store at ``target``: a SQLite path, ``sqlite:///path`` or ``postgresql://...``."""
+    if not is_url(target):
+        return TrialStore(target)
+    scheme = str(target).split("://", 1)[0].lower()
+    if scheme == "sqlite":
+        return TrialStore(str(target).split("://", 1)[1].removeprefix("/") or "trials.sqlite")
+    if scheme.split("+", 1)[0] in ("postgresql", "postgres"):
+        return SqlTrialStore(str(target))
+    raise ValueError(f"unsupported trial store URL scheme {scheme!r}; use postgresql:// or a path")
+
+
+class SqlTrialStore:
+    """The trial table in PostgreSQL through SQLAlchemy: the schema, semantics and methods of
+    :class:`TrialStore`.
+
+    ``insert`` returns after the transaction committed with ``synchronous_commit=on`` (the
+    server flushed its WAL), so an acknowledged trial survives a crash of either side; a
+    repeated ``trial_id`` is ``ON CONFLICT DO NOTHING``, so several services may post the same
+    retried trial. ``postgresql://`` URLs use the psycopg (3) driver.
+    """
+
+    def __init__(self, url: str, timeout_s: float = 30.0):
+        import sqlalchemy as sa
+        from sqlalchemy.engine import make_url
+
+        u = make_url(url)
+        if u.drivername in ("postgresql", "postgres"):
+            u = u.set(drivername="postgresql+psycopg")
+        self.url = u.render_as_string(hide_password=True)
+        self._sa = sa
+        self._engine = sa.create_engine(
+            u,
+            pool_pre_ping=True,
+            connect_args={
+                "connect_timeout": int(timeout_s),
+                # Durable before the 2xx whatever the server's default says.
+                "options": "-c synchronous_commit=on",
+            },
+        )
+        md = sa.MetaData()
+        self._table = sa.Table(
+            "trials",
+            md,
+            sa.Column("seq", sa.BigInteger, sa.Identity(), primary_key=True),
+            sa.Column("trial_id", sa.Text, nullable=False, unique=True),
+            sa.Column("created_at", sa.Float(53), nullable=False),
+            sa.Column("hand", sa.Text, nullable=False),
+            sa.Column("num_angles", sa.Integer, nullable=False),
+            sa.Column("num_depths", sa.Integer, nullable=False),
+            sa.Column("representation", sa.LargeBinary, nullable=False),
+            sa.Column("angle_index", sa.Integer, nullable=False),
+            sa.Column("depth_index", sa.Integer, nullable=False),
+            sa.Column("grasp_type_index", sa.Integer, nullable=False),
+            sa.Column("success", sa.Integer, nullable=False),
+            sa.Column("source", sa.Text, nullable=False),
+            sa.Column("request_id", sa.Text),
+            sa.Column("metadata", sa.Text, nullable=False),
+            sa.Index("trials_by_hand", "hand", "seq"),
+        )
+        t = self._table
+        self._cols = [t.c[name.strip()] for name in _COLUMNS.split(",")]
+        with self._engine.begin() as conn:
+            # Two services starting at once may both try to create the table.
+            conn.execute(sa.text("SELECT pg_advisory_xact_lock(7231)"))
+            md.create_all(conn)
+
+    def close(self) -> None:
+        self._engine.dispose()
+
+    def __enter__(self) -> SqlTrialStore:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def insert(self, trial: Trial) -> tuple[str, bool]:
+        """Store one trial; returns (trial_id, created). Durable (committed) when it returns."""
+        from sqlalchemy.dialects.postgresql import insert
+
+        trial_id = trial.trial_id or uuid.uuid4().hex
+        stmt = insert(self._table).values(**_insert_row(trial, trial_id))
+        stmt = stmt.on_conflict_do_nothing(index_elements=["trial_id"])
+        with self._engine.begin() as conn:
+            created = conn.execute(stmt).rowcount == 1
+        if not created:
+            old = self.get(trial_id)
+            if old is not None and old._content() != trial._content():
+                raise TrialConflictError(
+                    f"trial {trial_id!r} is already stored with other content"
+                )
+        return trial_id, created
+
+    def _select(self):
+        return self._sa.select(*self._cols)
+
+    def get(self, trial_id: str) -> Trial | None:
+        """One stored trial, or None."""
+        q = self._select().where(self._table.c.trial_id == trial_id)
+        with self._engine.connect() as conn:
+            r = conn.execute(q).first()
+        return None if r is None else _row_trial(r)
+
+    def count(self, hand: str | None = None) -> int:
+        """Number of stored trials (of one hand, or all)."""
+        sa, t = self._sa, self._table
+        q = sa.select(sa.func.count()).select_from(t)
+        if hand is not None:
+            q = q.where(t.c.hand == hand)
+        with self._engine.connect() as conn:
+            return int(conn.execute(q).scalar_one())
+
+    def hands(self) -> list[str]:
+        """Hands with at least one trial (sorted)."""
+        t = self._table
+        q = self._sa.select(t.c.hand).distinct().order_by(t.c.hand)
+        with self._engine.connect() as conn:
+            return [r[0] for r in conn.execute(q)]
+
+    def iter_batches(
+        self, hand: str | None = None, batch_size: int = 4096
+    ) -> Iterator[TrialArrays]:
+        """Trials (of one hand, or all) in insertion order, ``batch_size`` at a time."""
+        t, last = self._table, 0
+        while True:
+            q = self._select().where(t.c.seq > last)
+            if hand is not None:
+                q = q.where(t.c.hand == hand)
+            with self._engine.connect() as conn:
+                rows = [tuple(r) for r in conn.execute(q.order_by(t.c.seq).limit(batch_size))]
+            if not rows:
+                return
+            last = rows[-1][0]
+            yield _arrays([(*r[:6], bytes(r[6]), *r[7:]) for r in rows])
+
+    read = TrialStore.read
+
+
 def _arrays(rows: list) -> TrialArrays:
     shapes = {(r[4], r[5]) for r in rows}
     if len(shapes) > 1:
@@ -276,7 +442,7 @@ def _arrays(rows: list) -> TrialArrays:
     )
 
 
-def export(store: TrialStore, out: str | Path, hand: str | None = None) -> int:
+def export(store: TrialStore | SqlTrialStore, out: str | Path, hand: str | None = None) -> int:
     """Write the trials (of one hand, or all) to ``.npz`` or ``.parquet``; returns the count.
 
     npz: the arrays of :class:`TrialArrays` (features N×A×D×2). Parquet (needs pyarrow): one

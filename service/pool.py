@@ -10,6 +10,7 @@ does not let more work in than there are threads to run it.
 from __future__ import annotations
 
 import asyncio
+import contextvars
 import threading
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -59,7 +60,8 @@ class WorkerPool:
                 )
             self._in_flight += 1
         try:
-            fut = self._executor.submit(fn, *args, **kwargs)
+            # The caller's context (its request id) goes with the job, for its log records.
+            fut = self._executor.submit(contextvars.copy_context().run, fn, *args, **kwargs)
         except BaseException:
             self._release(None)
             raise

@@ -40,10 +40,29 @@ class Settings(BaseSettings):
     max_body_bytes: int = Field(64 * 2**20, ge=1024, description="largest request body (bytes)")
     max_points: int = Field(1_500_000, ge=10, description="most points in one cloud")
     data_dir: Path = Field(Path("data"), description="folder of the trial store trials.sqlite")
+    database_url: str | None = Field(
+        None,
+        description=(
+            "the trial store: postgresql://user:password@host:port/db for a store shared by "
+            "several services, or a SQLite path / sqlite:///path; default data_dir/trials.sqlite"
+        ),
+    )
     api_token: SecretStr | None = Field(
         None, description="when set, every route but /healthz and /readyz needs this bearer token"
     )
     log_level: Literal["critical", "error", "warning", "info", "debug"] = "info"
+    log_format: Literal["json", "text"] = Field(
+        "json", description="server logs: one JSON object per line, or plain text"
+    )
+    shutdown_timeout_s: float = Field(
+        8.0,
+        gt=0,
+        le=3600,
+        description=(
+            "on SIGTERM, how long in-flight requests may finish before the server closes them "
+            "(below docker stop's 10 s)"
+        ),
+    )
     retry_after_s: int = Field(1, ge=1, description="Retry-After (s) sent with a 503 pool-full")
     preload_hands: list[str] | None = Field(
         None, description="hands (and their models) loaded at start-up; default: all shipped"
@@ -53,3 +72,8 @@ class Settings(BaseSettings):
     def trials_path(self) -> Path:
         """The SQLite file of the trial store."""
         return self.data_dir / "trials.sqlite"
+
+    @property
+    def trials_target(self) -> str | Path:
+        """What :func:`multigrasp.trials.open_store` opens: the URL, else the SQLite file."""
+        return self.database_url or self.trials_path

@@ -18,3 +18,6 @@ def _private_decomposition_cache(tmp_path_factory):
         os.environ.pop("MULTIGRASP_CACHE_DIR", None)
     else:
         os.environ["MULTIGRASP_CACHE_DIR"] = saved
+
+
+from pgserver import postgres_server, postgres_url  # noqa: E402,F401  (fixtures)
