@@ -19,6 +19,7 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/Health'
+      security: []
   /readyz:
     get:
       tags:
@@ -39,6 +40,7 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+      security: []
   /v1/grasps:
     post:
       tags:
@@ -75,12 +77,6 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
-        '401':
-          description: Unauthorized
-          content:
-            application/problem+json:
-              schema:
-                $ref: '#/components/schemas/Problem'
         '404':
           description: Not Found
           content:
@@ -111,8 +107,7 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
-      security:
-      - HTTPBearer: []
+      security: []
   /grasps:
     post:
       tags:
@@ -149,12 +144,6 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
-        '401':
-          description: Unauthorized
-          content:
-            application/problem+json:
-              schema:
-                $ref: '#/components/schemas/Problem'
         '404':
           description: Not Found
           content:
@@ -185,8 +174,7 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
-      security:
-      - HTTPBearer: []
+      security: []
   /v1/trials:
     post:
       tags:
@@ -222,12 +210,6 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
-        '401':
-          description: Unauthorized
-          content:
-            application/problem+json:
-              schema:
-                $ref: '#/components/schemas/Problem'
         '404':
           description: Not Found
           content:
@@ -258,8 +240,56 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
-      security:
-      - HTTPBearer: []
+        '503':
+          description: Service Unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+      security: []
+  /v1/trials/{trial_id}:
+    get:
+      tags:
+      - trials
+      summary: Get Trial
+      description: One stored trial, as it was posted (404 when no trial has that id).
+      operationId: get_trial_v1_trials__trial_id__get
+      security: []
+      parameters:
+      - name: trial_id
+        in: path
+        required: true
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 128
+          pattern: ^[A-Za-z0-9_.:-]+$
+          title: Trial Id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TrialRecord'
+        '404':
+          description: Not Found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Unprocessable Entity
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '503':
+          description: Service Unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
   /v1/hands:
     get:
       tags:
@@ -277,8 +307,13 @@ paths:
                   $ref: '#/components/schemas/HandSummary'
                 type: array
                 title: Response List Hands V1 Hands Get
-      security:
-      - HTTPBearer: []
+        '503':
+          description: Service Unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+      security: []
   /v1/hands/{name}:
     get:
       tags:
@@ -286,8 +321,7 @@ paths:
       summary: Get Hand Detail
       description: 'One hand: joints, actuators, grasp types and its full profile.'
       operationId: get_hand_detail_v1_hands__name__get
-      security:
-      - HTTPBearer: []
+      security: []
       parameters:
       - name: name
         in: path
@@ -302,14 +336,14 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/HandDetail'
-        '401':
-          description: Unauthorized
+        '404':
+          description: Not Found
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
-        '404':
-          description: Not Found
+        '503':
+          description: Service Unavailable
           content:
             application/problem+json:
               schema:
@@ -334,8 +368,13 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ModelsInfo'
-      security:
-      - HTTPBearer: []
+        '503':
+          description: Service Unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+      security: []
   /metrics:
     get:
       tags:
@@ -347,9 +386,16 @@ paths:
         '200':
           description: Prometheus text
           content:
-            text/plain: {}
-      security:
-      - HTTPBearer: []
+            text/plain:
+              schema:
+                type: string
+        '503':
+          description: Service Unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+      security: []
 components:
   schemas:
     BoxOut:
@@ -423,51 +469,62 @@ components:
     CloudIn:
       additionalProperties: false
       description: 'One point cloud, camera frame, metres: ``points`` or ``points_b64``, not both.'
+      not:
+        required:
+        - colors
+        - colors_b64
+      oneOf:
+      - not:
+          required:
+          - points_b64
+        required:
+        - points
+      - not:
+          required:
+          - points
+        required:
+        - points_b64
       properties:
         points:
-          anyOf:
-          - items:
-              maxItems: 3
-              minItems: 3
-              prefixItems:
-              - type: number
-              - type: number
-              - type: number
-              type: array
+          description: N×3 coordinates (m), N ≥ 10
+          items:
+            items:
+              maximum: 1000.0
+              minimum: -1000.0
+              type: number
+            maxItems: 3
+            minItems: 3
             type: array
-          - type: 'null'
-          default: null
-          description: N×3 coordinates (m)
+          maxItems: 1500000
+          minItems: 10
           title: Points
+          type: array
         points_b64:
-          anyOf:
-          - type: string
-          - type: 'null'
-          default: null
-          description: base64 of N×3 little-endian float32 (12·N bytes), row-major
+          description: base64 of N×3 little-endian float32 (12·N bytes, 16·N characters), row-major
+          maxLength: 24000000
+          minLength: 160
+          pattern: ^(?:[A-Za-z0-9+/]{16})+$
           title: Points B64
+          type: string
         colors:
-          anyOf:
-          - items:
-              maxItems: 3
-              minItems: 3
-              prefixItems:
-              - type: number
-              - type: number
-              - type: number
-              type: array
+          description: N×3 RGB in [0, 1], one per point
+          items:
+            items:
+              maximum: 1
+              minimum: 0
+              type: number
+            maxItems: 3
+            minItems: 3
             type: array
-          - type: 'null'
-          default: null
-          description: N×3 RGB in [0, 1] (unused for now)
+          maxItems: 1500000
           title: Colors
+          type: array
         colors_b64:
-          anyOf:
-          - type: string
-          - type: 'null'
-          default: null
-          description: base64 of N×3 little-endian float32
+          description: base64 of N×3 little-endian float32 RGB in [0, 1], one per point
+          maxLength: 24000000
+          pattern: ^(?:[A-Za-z0-9+/]{16})+$
           title: Colors B64
+          type: string
       title: CloudIn
       type: object
     DecisionInfo:
@@ -1411,27 +1468,38 @@ components:
           title: Trial Id
         hand:
           description: the `hand` of the plan response
+          maxLength: 128
+          minLength: 1
           title: Hand
           type: string
         representation:
-          description: A×D×2, from the grasp
+          description: A×D×2 = 12×5×2, from the grasp
           items:
             items:
               items:
                 type: number
+              maxItems: 2
+              minItems: 2
               type: array
+            maxItems: 5
+            minItems: 5
             type: array
+          maxItems: 12
+          minItems: 12
           title: Representation
           type: array
         angle_index:
+          maximum: 11
           minimum: 0
           title: Angle Index
           type: integer
         depth_index:
+          maximum: 4
           minimum: 0
           title: Depth Index
           type: integer
         grasp_type_index:
+          description: below the hand's number of grasp types
           minimum: 0
           title: Grasp Type Index
           type: integer
@@ -1471,6 +1539,9 @@ components:
       properties:
         trial_id:
           type: string
+          maxLength: 128
+          minLength: 1
+          pattern: ^[A-Za-z0-9_.:-]+$
           title: Trial Id
         created:
           type: boolean
@@ -1490,6 +1561,65 @@ components:
       - hand
       - count
       title: TrialOut
+    TrialRecord:
+      properties:
+        trial_id:
+          type: string
+          maxLength: 128
+          minLength: 1
+          pattern: ^[A-Za-z0-9_.:-]+$
+          title: Trial Id
+        hand:
+          type: string
+          title: Hand
+        representation:
+          items:
+            items:
+              items:
+                type: number
+              type: array
+            type: array
+          type: array
+          title: Representation
+          description: A×D×2
+        angle_index:
+          type: integer
+          title: Angle Index
+        depth_index:
+          type: integer
+          title: Depth Index
+        grasp_type_index:
+          type: integer
+          title: Grasp Type Index
+        success:
+          type: boolean
+          title: Success
+        source:
+          type: string
+          title: Source
+        request_id:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Request Id
+        metadata:
+          additionalProperties: true
+          type: object
+          title: Metadata
+      type: object
+      required:
+      - trial_id
+      - hand
+      - representation
+      - angle_index
+      - depth_index
+      - grasp_type_index
+      - success
+      - source
+      - request_id
+      - metadata
+      title: TrialRecord
+      description: '``GET /v1/trials/{trial_id}``: one stored trial as it was posted, plus its id.'
     WorkspaceIn:
       additionalProperties: false
       description: 'An axis-aligned box (m): world frame when ``camera_pose`` is given, else cloud frame.'
@@ -1513,8 +1643,3 @@ components:
       - max
       title: WorkspaceIn
       type: object
-  securitySchemes:
-    HTTPBearer:
-      type: http
-      description: MULTIGRASP_API_TOKEN, when the server sets one
-      scheme: bearer

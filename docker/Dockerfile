@@ -39,8 +39,10 @@ RUN --mount=type=secret,id=pipconf --mount=type=secret,id=cacert \
     if [ -s /run/secrets/pipconf ]; then export PIP_CONFIG_FILE=/run/secrets/pipconf; fi; \
     if [ -s /run/secrets/cacert ]; then export PIP_CERT=/run/secrets/cacert; fi; \
     pip=/opt/venv/bin/pip; \
+    $pip install --no-deps "$(python3 /src/requirements.py /src/pyproject.toml --open3d)"; \
     python3 /src/requirements.py /src/pyproject.toml $EXTRAS > /tmp/requirements.txt; \
     $pip install -r /tmp/requirements.txt; \
+    /opt/venv/bin/python -c "import open3d, torch, fcl, scipy"; \
     # Build-time only: C++ headers and CMake files of torch, pip itself, the test suites.
     site=$(/opt/venv/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])'); \
     rm -rf "$site"/torch/include "$site"/torch/share/cmake "$site"/torch/bin/test_* \

@@ -22,15 +22,18 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from http import HTTPStatus
+from pathlib import Path as Path_
 from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter, Depends, FastAPI, Request
+from fastapi import APIRouter, Depends, FastAPI, Path, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.exceptions import RequestValidationError
+from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
 from fastapi.openapi.utils import get_openapi
-from fastapi.responses import JSONResponse, Response
+from fastapi.responses import HTMLResponse, JSONResponse, Response
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from fastapi.staticfiles import StaticFiles
 from prometheus_client import (
     CONTENT_TYPE_LATEST,
     CollectorRegistry,
@@ -54,9 +57,17 @@ from multigrasp.errors import (
 from multigrasp.hands import Hand, get_hand, shipped_profiles
 from multigrasp.planning.planner import resolve_inline_hand
 from multigrasp.service import schemas
+from multigrasp.service.logs import RequestIdMiddleware, current_request_id
 from multigrasp.service.pool import PoolFullError, WorkerPool
 from multigrasp.service.settings import Settings
-from multigrasp.trials import Trial, TrialConflictError, TrialStore
+from multigrasp.trials import (
+    SqlTrialStore,
+    Trial,
+    TrialConflictError,
+    TrialStore,
+    describe,
+    open_store,
+)
 
 log = logging.getLogger("multigrasp.service")
 
@@ -228,7 +239,7 @@ class Service:
     settings: Settings
     planner: Any  # multigrasp.planning.planner.Planner (imported lazily: torch)
     hands: dict[str, Hand]
-    store: TrialStore
+    store: TrialStore | SqlTrialStore
     pool: WorkerPool
     metrics: Metrics
 
@@ -346,7 +357,11 @@ def _decode_b64(text: str, what: str) -> np.ndarray:
         raise InvalidCloudError(
             f"{what} decodes to {len(raw)} bytes, not a multiple of 12 (N×3 float32)"
         )
-    return np.frombuffer(raw, "<f4").reshape(-1, 3).astype(np.float32)
+    out = np.frombuffer(raw, "<f4").reshape(-1, 3).astype(np.float32)
+    # The JSON form's per-coordinate bounds, checked here for the binary form.
+    if not np.isfinite(out).all():
+        raise InvalidCloudError(f"{what} holds non-finite values")
+    return out
 
 
 def _check_points(n: int, max_points: int) -> None:
@@ -364,12 +379,19 @@ def decode_cloud(cloud: schemas.CloudIn, max_points: int) -> tuple[np.ndarray, n
     else:
         _check_points(len(cloud.points), max_points)
         points = np.asarray(cloud.points, np.float32).reshape(-1, 3)
+    if np.abs(points).max(initial=0.0) > schemas.MAX_COORD_M:
+        raise InvalidCloudError(
+            f"cloud has coordinates beyond ±{schemas.MAX_COORD_M:g} m (a cloud in millimetres?); "
+            "coordinates are metres"
+        )
     colors = None
     if cloud.colors_b64 is not None:
         colors = _decode_b64(cloud.colors_b64, "cloud.colors_b64")
     elif cloud.colors is not None:
         colors = np.asarray(cloud.colors, np.float32).reshape(-1, 3)
     if colors is not None:
+        if ((colors < 0) | (colors > 1)).any():
+            raise InvalidCloudError("cloud colours must lie in [0, 1]")
         if len(colors) != len(points):
             raise InvalidCloudError(f"{len(colors)} colours for {len(points)} points")
         if not np.isfinite(colors).all():
@@ -450,7 +472,12 @@ def plan_job(
     kwargs["hand"] = resolve_hand(opts.hand, service.hands)
     try:
         result = service.planner.plan(points, colors=colors, **kwargs)
-        return plan_response(result, include_geometry=opts.include_geometry)
+        body = plan_response(result, include_geometry=opts.include_geometry)
+        # One id per request: the X-Request-ID header, the body and every log line agree.
+        rid = current_request_id()
+        if rid is not None:
+            body["request_id"] = rid
+        return body
     except MultigraspError:
         raise
     except Exception:
@@ -466,6 +493,10 @@ def _problem_responses(*codes: int) -> dict:
         c: {"description": HTTPStatus(c).phrase, "content": {PROBLEM_JSON: {"schema": ref}}}
         for c in codes
     }
+
+
+#: Every route that needs the loaded service answers 503 while it starts or stops.
+_NOT_READY = 503
 
 
 def _ref(name: str) -> dict:
@@ -554,7 +585,7 @@ def build_router() -> APIRouter:
         response_model=schemas.TrialOut,
         responses={
             200: {"model": schemas.TrialOut, "description": "already stored (same trial_id)"},
-            **_problem_responses(400, 401, 404, 409, 413, 415, 422),
+            **_problem_responses(400, 401, 404, 409, 413, 415, 422, 503),
         },
         openapi_extra=_TRIAL_BODY,
         tags=["trials"],
@@ -582,7 +613,42 @@ def build_router() -> APIRouter:
         out = schemas.TrialOut(trial_id=trial_id, created=created, hand=t.hand, count=count)
         return JSONResponse(out.model_dump(), status_code=201 if created else 200)
 
-    @router.get("/v1/hands", response_model=list[schemas.HandSummary], tags=["hands"])
+    @router.get(
+        "/v1/trials/{trial_id}",
+        response_model=schemas.TrialRecord,
+        responses=_problem_responses(401, 404, 422, 503),
+        tags=["trials"],
+    )
+    async def get_trial(
+        trial_id: Annotated[
+            str, Path(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.:-]+$")
+        ],
+        service: ServiceDep,
+    ) -> JSONResponse:
+        """One stored trial, as it was posted (404 when no trial has that id)."""
+        t = await run_in_threadpool(service.store.get, trial_id)
+        if t is None:
+            raise ServiceError(404, "trial_not_found", f"no trial {trial_id!r} is stored")
+        out = schemas.TrialRecord(
+            trial_id=t.trial_id,
+            hand=t.hand,
+            representation=t.representation.tolist(),
+            angle_index=t.angle_index,
+            depth_index=t.depth_index,
+            grasp_type_index=t.grasp_type_index,
+            success=t.success,
+            source=t.source,
+            request_id=t.request_id,
+            metadata=t.metadata,
+        )
+        return JSONResponse(out.model_dump())
+
+    @router.get(
+        "/v1/hands",
+        response_model=list[schemas.HandSummary],
+        responses=_problem_responses(401, 503),
+        tags=["hands"],
+    )
     def list_hands(service: ServiceDep) -> list[schemas.HandSummary]:
         """The installed hand profiles."""
         return [hand_summary(h, service) for h in service.hands.values()]
@@ -590,7 +656,7 @@ def build_router() -> APIRouter:
     @router.get(
         "/v1/hands/{name}",
         response_model=schemas.HandDetail,
-        responses=_problem_responses(401, 404, 422),
+        responses=_problem_responses(401, 404, 503),
         tags=["hands"],
     )
     def get_hand_detail(name: str, service: ServiceDep) -> schemas.HandDetail:
@@ -610,7 +676,12 @@ def build_router() -> APIRouter:
             profile=hand.profile.model_dump(mode="json"),
         )
 
-    @router.get("/v1/models", response_model=schemas.ModelsInfo, tags=["hands"])
+    @router.get(
+        "/v1/models",
+        response_model=schemas.ModelsInfo,
+        responses=_problem_responses(401, 503),
+        tags=["hands"],
+    )
     def get_models(service: ServiceDep) -> schemas.ModelsInfo:
         """The representation model and each hand's decision model (if one is shipped)."""
         rep = service.planner.representation
@@ -634,7 +705,13 @@ def build_router() -> APIRouter:
     @router.get(
         "/metrics",
         response_class=Response,
-        responses={200: {"content": {"text/plain": {}}, "description": "Prometheus text"}},
+        responses={
+            200: {
+                "content": {"text/plain": {"schema": {"type": "string"}}},
+                "description": "Prometheus text",
+            },
+            **_problem_responses(401, 503),
+        },
         tags=["operations"],
     )
     def metrics(service: ServiceDep) -> Response:
@@ -703,7 +780,7 @@ def hand_summary(hand: Hand, service: Service) -> schemas.HandSummary:
 
 
 def _add_probes(app: FastAPI) -> None:
-    @app.get("/healthz", response_model=schemas.Health, tags=["operations"])
+    @app.get("/healthz", response_model=schemas.Health, tags=["operations"], responses={})
     def healthz() -> schemas.Health:
         """Liveness: the process answers (never needs the token)."""
         return schemas.Health(status="ok", version=multigrasp.__version__)
@@ -754,9 +831,88 @@ def build_openapi(app: FastAPI) -> dict:
         for name, sub in js.pop("$defs", {}).items():
             comps.setdefault(name, sub)
         comps[model.__name__] = js
+    settings: Settings = app.state.settings
+    _exact_limits(comps, settings)
+    _exact_security(doc, settings.api_token is not None)
+    # Validation errors are problem documents too, not FastAPI's HTTPValidationError.
+    for op in _operations(doc):
+        if "422" in op.get("responses", {}):
+            op["responses"]["422"] = _problem_responses(422)[422]
+    for name in ("HTTPValidationError", "ValidationError"):
+        comps.pop(name, None)
     doc["components"]["schemas"] = dict(sorted(comps.items()))
     app.openapi_schema = doc
     return doc
+
+
+def _operations(doc: dict) -> list[dict]:
+    return [op for item in doc.get("paths", {}).values() for op in item.values()]
+
+
+def _exact_limits(comps: dict, settings: Settings) -> None:
+    """The cloud's size limits as this server enforces them (MULTIGRASP_MAX_POINTS)."""
+    props = comps["CloudIn"]["properties"]
+    n = settings.max_points
+    props["points"]["maxItems"] = props["colors"]["maxItems"] = n
+    props["points_b64"]["maxLength"] = props["colors_b64"]["maxLength"] = 16 * n
+
+
+def _exact_security(doc: dict, token: bool) -> None:
+    """The bearer scheme only when a token is configured: then every route behind
+    ``require_token`` states it and its 401, and every other route says ``security: []``;
+    without a token no route needs credentials and none is documented."""
+    scheme = "HTTPBearer"
+    schemes = doc.get("components", {}).get("securitySchemes", {})
+    for op in _operations(doc):
+        protected = {scheme: []} in op.get("security", [])
+        if token and protected:
+            op["security"] = [{scheme: []}]
+            op.setdefault("responses", {})["401"] = _problem_responses(401)[401]
+            op["responses"] = dict(sorted(op["responses"].items()))
+        else:
+            op["security"] = []
+            op.get("responses", {}).pop("401", None)
+    if token:
+        schemes[scheme] = {
+            "type": "http",
+            "scheme": "bearer",
+            "description": "MULTIGRASP_API_TOKEN (Authorization: Bearer <token>)",
+        }
+    else:
+        schemes.pop(scheme, None)
+        if not schemes:
+            doc.get("components", {}).pop("securitySchemes", None)
+
+
+# ------------------------------------------------------------------------------------- docs
+_STATIC = Path_(__file__).parent / "static"
+
+
+def _add_docs(app: FastAPI) -> None:
+    """Swagger UI at /docs and ReDoc at /redoc from the vendored assets under /static (a robot
+    network has no internet to fetch them from a CDN)."""
+    app.mount("/static", StaticFiles(directory=_STATIC), name="static")
+
+    @app.get("/docs", include_in_schema=False)
+    def swagger_ui() -> HTMLResponse:
+        return get_swagger_ui_html(
+            openapi_url=app.openapi_url,
+            title=f"{app.title} API",
+            swagger_js_url="/static/swagger-ui/swagger-ui-bundle.js",
+            swagger_css_url="/static/swagger-ui/swagger-ui.css",
+            swagger_favicon_url="/static/swagger-ui/favicon-32x32.png",
+            oauth2_redirect_url="/static/swagger-ui/oauth2-redirect.html",
+        )
+
+    @app.get("/redoc", include_in_schema=False)
+    def redoc() -> HTMLResponse:
+        return get_redoc_html(
+            openapi_url=app.openapi_url,
+            title=f"{app.title} API",
+            redoc_js_url="/static/redoc/redoc.standalone.js",
+            redoc_favicon_url="/static/swagger-ui/favicon-32x32.png",
+            with_google_fonts=False,
+        )
 
 
 # -------------------------------------------------------------------------------------- app
@@ -769,7 +925,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         logging.getLogger("multigrasp").setLevel(settings.log_level.upper())
         planner, hands = await run_in_threadpool(_load_planner, settings)
-        store = await run_in_threadpool(TrialStore, settings.trials_path)
+        store = await run_in_threadpool(open_store, settings.trials_target)
         pool = WorkerPool(settings.pool_size, settings.queue_size)
         app.state.service = Service(settings, planner, hands, store, pool, metrics)
         log.info(
@@ -777,7 +933,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             ", ".join(hands),
             pool.size,
             pool.queue_size,
-            settings.trials_path,
+            describe(settings.trials_target),
         )
         try:
             yield
@@ -795,12 +951,18 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             "Units: metres, radians. Errors are application/problem+json."
         ),
         lifespan=lifespan,
+        # /docs and /redoc are served below from the package's own assets (no CDN).
+        docs_url=None,
+        redoc_url=None,
     )
     app.state.settings = settings
     app.state.service = None
     _install_error_handlers(app)
     _add_probes(app)
     app.include_router(build_router())
+    _add_docs(app)
     app.add_middleware(_MetricsMiddleware, metrics=metrics)
+    # Outermost: the request id is set before anything else runs, and every response has it.
+    app.add_middleware(RequestIdMiddleware)
     app.openapi = lambda: build_openapi(app)
     return app

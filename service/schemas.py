@@ -1,8 +1,11 @@
 """Pydantic models of the HTTP API (DESIGN §9): the single source of its schema.
 
-Requests are strict: unknown fields, NaN and ±Inf are refused with a 422 that names the field
-path. Responses mirror :func:`multigrasp.planning.response.plan_response` field for field; the
-service returns that dict as is and these models only document it (a test keeps them equal).
+Requests are strict: unknown fields, NaN and ±Inf, and values of the wrong JSON type (a string
+for a boolean or a number) are refused with a 422 that names the field path; every constraint
+the service checks on a single field is stated in the schema (lengths, ranges, base64 form,
+N×3), so the OpenAPI document is exact. Responses mirror
+:func:`multigrasp.planning.response.plan_response` field for field; the service returns that
+dict as is and these models only document it (a test keeps them equal).
 Units: metres, radians; poses are ``{position, rotation (3×3, columns = frame axes),
 quaternion [x, y, z, w]}`` in the cloud (camera) frame.
 """
@@ -11,35 +14,115 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, WithJsonSchema, model_validator
 
+from multigrasp.models.representation.base import DEPTHS, NUM_ANGLES
 from multigrasp.planning.planner import ANTIPODAL_SCALE, CENTROID_SCALE, MIN_ANTIPODAL, MIN_SCORE
+from multigrasp.planning.preprocess import MIN_POINTS
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 Vec4 = Annotated[list[float], Field(min_length=4, max_length=4)]
 Row4 = Annotated[list[float], Field(min_length=4, max_length=4)]
 Matrix3 = Annotated[list[Vec3], Field(min_length=3, max_length=3)]
 Matrix4 = Annotated[list[Row4], Field(min_length=4, max_length=4)]
-Point = tuple[float, float, float]
+# Some constraints are stated in the schema (WithJsonSchema, json_schema_extra) but checked by
+# the service itself, so a violation keeps its specific problem code (invalid_cloud,
+# invalid_trial) instead of the generic validation_error; either way it is a 422.
+
+#: Coordinates beyond a kilometre are no camera's cloud (a cloud in millimetres, mostly).
+MAX_COORD_M = 1000.0
+
+
+def _triple(lo: float, hi: float) -> dict[str, Any]:
+    item = {"type": "number", "minimum": lo, "maximum": hi}
+    return {"type": "array", "items": item, "minItems": 3, "maxItems": 3}
+
+
+Point = Annotated[
+    list[float],
+    Field(min_length=3, max_length=3),
+    WithJsonSchema(_triple(-MAX_COORD_M, MAX_COORD_M)),
+]
+Colour = Annotated[list[float], Field(min_length=3, max_length=3), WithJsonSchema(_triple(0, 1))]
+#: The default ``MAX_POINTS`` (the schema states the service's own limit, ``build_openapi``).
+DEFAULT_MAX_POINTS = 1_500_000
+#: base64 of N×3 little-endian float32: 12 bytes per point are exactly 16 characters, so a valid
+#: value is whole 16-character groups with no padding.
+B64_POINTS_PATTERN = r"^(?:[A-Za-z0-9+/]{16})+$"
+A, D = NUM_ANGLES, len(DEPTHS)
+_CELL = {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}
+_ROW = {"type": "array", "items": _CELL, "minItems": D, "maxItems": D}
+#: A×D×2, checked by the service (invalid_trial) against its representation's A and D.
+Representation = Annotated[
+    list[list[list[float]]],
+    WithJsonSchema({"type": "array", "items": _ROW, "minItems": A, "maxItems": A}),
+]
 TrialId = Annotated[str, Field(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.:-]+$")]
 
 _EXAMPLE_CLOUD = [[0.01, -0.02, 0.61], [0.012, -0.02, 0.612], [0.014, -0.018, 0.611]]
 
 
 class _Request(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    # strict: JSON types as declared (no "yes" -> True, no "5" -> 5); ints still fill floats.
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
 
 
 # ----------------------------------------------------------------------------------- planning
+def _cloud_schema(schema: dict[str, Any]) -> None:
+    """State in the schema what ``_one_form`` checks: one of the two point forms, at most one
+    colour form, and no explicit nulls (an absent field is how a form is left out)."""
+    for prop in schema["properties"].values():
+        forms = [f for f in prop.pop("anyOf", []) if f.get("type") != "null"]
+        if forms:
+            prop.update(forms[0])
+        prop.pop("default", None)
+    schema["oneOf"] = [
+        {"required": ["points"], "not": {"required": ["points_b64"]}},
+        {"required": ["points_b64"], "not": {"required": ["points"]}},
+    ]
+    schema["not"] = {"required": ["colors", "colors_b64"]}
+
+
 class CloudIn(_Request):
     """One point cloud, camera frame, metres: ``points`` or ``points_b64``, not both."""
 
-    points: list[Point] | None = Field(None, description="N×3 coordinates (m)")
-    points_b64: str | None = Field(
-        None, description="base64 of N×3 little-endian float32 (12·N bytes), row-major"
+    model_config = ConfigDict(json_schema_extra=_cloud_schema)
+
+    points: list[Point] | None = Field(
+        None,
+        # At least MIN_POINTS (invalid_cloud); at most the service's MAX_POINTS (413; the
+        # live value is stated by build_openapi).
+        json_schema_extra={"minItems": MIN_POINTS, "maxItems": DEFAULT_MAX_POINTS},
+        description=f"N×3 coordinates (m), N ≥ {MIN_POINTS}",
     )
-    colors: list[Point] | None = Field(None, description="N×3 RGB in [0, 1] (unused for now)")
-    colors_b64: str | None = Field(None, description="base64 of N×3 little-endian float32")
+    points_b64: str | None = Field(
+        None,
+        json_schema_extra={
+            "minLength": 16 * MIN_POINTS,
+            "maxLength": 16 * DEFAULT_MAX_POINTS,
+            "pattern": B64_POINTS_PATTERN,
+        },
+        description="base64 of N×3 little-endian float32 (12·N bytes, 16·N characters), row-major",
+    )
+    colors: list[Colour] | None = Field(
+        None,
+        json_schema_extra={"maxItems": DEFAULT_MAX_POINTS},
+        description="N×3 RGB in [0, 1], one per point",
+    )
+    colors_b64: str | None = Field(
+        None,
+        json_schema_extra={"maxLength": 16 * DEFAULT_MAX_POINTS, "pattern": B64_POINTS_PATTERN},
+        description="base64 of N×3 little-endian float32 RGB in [0, 1], one per point",
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_nulls(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            for key, value in data.items():
+                if value is None and key in cls.model_fields:
+                    raise ValueError(f"cloud.{key} must not be null; leave it out instead")
+        return data
 
     @model_validator(mode="after")
     def _one_form(self) -> CloudIn:
@@ -242,11 +325,11 @@ class TrialIn(_Request):
     trial_id: TrialId | None = Field(
         None, description="client-chosen id; a retried POST with the same id is stored once"
     )
-    hand: str = Field(description="the `hand` of the plan response")
-    representation: list[list[list[float]]] = Field(description="A×D×2, from the grasp")
-    angle_index: int = Field(ge=0)
-    depth_index: int = Field(ge=0)
-    grasp_type_index: int = Field(ge=0)
+    hand: str = Field(min_length=1, max_length=128, description="the `hand` of the plan response")
+    representation: Representation = Field(description=f"A×D×2 = {A}×{D}×2, from the grasp")
+    angle_index: int = Field(ge=0, json_schema_extra={"maximum": A - 1})
+    depth_index: int = Field(ge=0, json_schema_extra={"maximum": D - 1})
+    grasp_type_index: int = Field(ge=0, description="below the hand's number of grasp types")
     success: bool
     source: Literal["sim", "real"] = "real"
     request_id: str | None = Field(None, max_length=128, description="the plan's request_id")
@@ -254,7 +337,7 @@ class TrialIn(_Request):
 
 
 class TrialOut(BaseModel):
-    trial_id: str
+    trial_id: TrialId
     created: bool = Field(description="false when the trial_id was already stored")
     hand: str
     count: int = Field(description="trials stored for this hand")
@@ -313,6 +396,21 @@ class Readiness(BaseModel):
     in_flight: int
     queue_depth: int
     queue_size: int
+
+
+class TrialRecord(BaseModel):
+    """``GET /v1/trials/{trial_id}``: one stored trial as it was posted, plus its id."""
+
+    trial_id: TrialId
+    hand: str
+    representation: list[list[list[float]]] = Field(description="A×D×2")
+    angle_index: int
+    depth_index: int
+    grasp_type_index: int
+    success: bool
+    source: str
+    request_id: str | None
+    metadata: dict[str, Any]
 
 
 class Problem(BaseModel):
