@@ -63,6 +63,9 @@ paths:
           multipart/form-data:
             schema:
               $ref: '#/components/schemas/PlanMultipart'
+            encoding:
+              params:
+                contentType: application/json
         required: true
       responses:
         '200':
@@ -130,6 +133,9 @@ paths:
           multipart/form-data:
             schema:
               $ref: '#/components/schemas/PlanMultipart'
+            encoding:
+              params:
+                contentType: application/json
         required: true
       responses:
         '200':
@@ -815,6 +821,7 @@ components:
       - ranking
       title: ModelsOut
     PlanMultipart:
+      additionalProperties: false
       description: '``POST /v1/grasps`` as ``multipart/form-data``: a cloud file plus JSON options.'
       properties:
         cloud:
@@ -823,12 +830,8 @@ components:
           title: Cloud
           type: string
         params:
-          anyOf:
-          - type: string
-          - type: 'null'
-          default: null
-          description: JSON object of the same options as the JSON body (no cloud)
-          title: Params
+          $ref: '#/components/schemas/PlanOptionsIn'
+          description: the same options as the JSON body (no cloud), as a JSON part
       required:
       - cloud
       title: PlanMultipart

@@ -508,7 +508,10 @@ _PLAN_BODY = {
         "required": True,
         "content": {
             "application/json": {"schema": _ref("PlanRequest")},
-            "multipart/form-data": {"schema": _ref("PlanMultipart")},
+            "multipart/form-data": {
+                "schema": _ref("PlanMultipart"),
+                "encoding": {"params": {"contentType": "application/json"}},
+            },
         },
     }
 }
@@ -832,6 +835,10 @@ def build_openapi(app: FastAPI) -> dict:
             comps.setdefault(name, sub)
         comps[model.__name__] = js
     settings: Settings = app.state.settings
+    comps["PlanMultipart"]["properties"]["params"] = {
+        "$ref": "#/components/schemas/PlanOptionsIn",
+        "description": comps["PlanMultipart"]["properties"]["params"]["description"],
+    }
     _exact_limits(comps, settings)
     _exact_security(doc, settings.api_token is not None)
     # Validation errors are problem documents too, not FastAPI's HTTPValidationError.

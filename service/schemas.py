@@ -218,12 +218,17 @@ class PlanRequest(PlanOptionsIn):
 class PlanMultipart(BaseModel):
     """``POST /v1/grasps`` as ``multipart/form-data``: a cloud file plus JSON options."""
 
+    model_config = ConfigDict(extra="forbid")
+
     cloud: bytes = Field(
         json_schema_extra={"format": "binary"},
         description="the cloud file: .npy (N×3 or N×6, no pickles), .ply or .pcd",
     )
-    params: str | None = Field(
-        None, description="JSON object of the same options as the JSON body (no cloud)"
+    # A JSON part (the request body's ``encoding`` says application/json); build_openapi
+    # states its schema as the options object itself, so a client or a fuzzer knows what the
+    # part must hold.
+    params: dict[str, Any] | None = Field(
+        None, description="the same options as the JSON body (no cloud), as a JSON part"
     )
 
 
