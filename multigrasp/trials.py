@@ -365,8 +365,9 @@ class SqlTrialStore:
         trial_id = trial.trial_id or uuid.uuid4().hex
         stmt = insert(self._table).values(**_insert_row(trial, trial_id))
         stmt = stmt.on_conflict_do_nothing(index_elements=["trial_id"])
+        stmt = stmt.returning(self._table.c.seq)  # a row back: this call inserted it
         with self._engine.begin() as conn:
-            created = conn.execute(stmt).rowcount == 1
+            created = conn.execute(stmt).first() is not None
         if not created:
             old = self.get(trial_id)
             if old is not None and old._content() != trial._content():
