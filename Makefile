@@ -50,4 +50,4 @@ docker:
 
 # Build, run and check the image: healthy, non-root, a plan, a trial across a restart, a clean stop.
 docker-test: install docker
-	$(PY) -m pytest -q -m docker tests/test_docker.py
+	MULTIGRASP_DOCKER_SKIP_BUILD=1 $(PY) -m pytest -q -m docker tests/test_docker.py

@@ -304,7 +304,7 @@ class SqlTrialStore:
     retried trial. ``postgresql://`` URLs use the psycopg (3) driver.
     """
 
-    def __init__(self, url: str, timeout_s: float = 30.0):
+    def __init__(self, url: str, timeout_s: float = 30.0, connect_retry_s: float = 60.0):
         import sqlalchemy as sa
         from sqlalchemy.engine import make_url
 
@@ -344,10 +344,21 @@ class SqlTrialStore:
         )
         t = self._table
         self._cols = [t.c[name.strip()] for name in _COLUMNS.split(",")]
-        with self._engine.begin() as conn:
-            # Two services starting at once may both try to create the table.
-            conn.execute(sa.text("SELECT pg_advisory_xact_lock(7231)"))
-            md.create_all(conn)
+        # The database may still be starting (a compose stack starts both at once): retry the
+        # first connection for up to connect_retry_s.
+        deadline = time.monotonic() + connect_retry_s
+        while True:
+            try:
+                with self._engine.begin() as conn:
+                    # Two services starting at once may both try to create the table.
+                    conn.execute(sa.text("SELECT pg_advisory_xact_lock(7231)"))
+                    md.create_all(conn)
+                break
+            except sa.exc.OperationalError:
+                if time.monotonic() > deadline:
+                    self._engine.dispose()
+                    raise
+                time.sleep(1.0)
 
     def close(self) -> None:
         self._engine.dispose()

@@ -10,7 +10,7 @@ import os
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, SecretStr
+from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -67,6 +67,12 @@ class Settings(BaseSettings):
     preload_hands: list[str] | None = Field(
         None, description="hands (and their models) loaded at start-up; default: all shipped"
     )
+
+    @field_validator("api_token", "database_url", mode="before")
+    @classmethod
+    def _empty_is_unset(cls, value):
+        # Compose passes `${MULTIGRASP_API_TOKEN:-}` as an empty string when it is not set.
+        return None if value == "" else value
 
     @property
     def trials_path(self) -> Path:
