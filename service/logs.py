@@ -43,6 +43,7 @@ class RequestIdFilter(logging.Filter):
     """Adds ``request_id`` (None outside a request) to every record."""
 
     def filter(self, record: logging.LogRecord) -> bool:
+        record.__dict__.pop("color_message", None)  # uvicorn's ANSI copy of the message
         if not hasattr(record, "request_id"):
             record.request_id = request_id_var.get()
         return True

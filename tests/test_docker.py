@@ -134,3 +134,65 @@ def test_image_runs_plans_keeps_trials_and_stops_cleanly(image):
     finally:
         docker("rm", "-f", name, check=False)
         docker("volume", "rm", "-f", volume, check=False)
+
+
+def _compose() -> list[str] | None:
+    if shutil.which("docker-compose"):
+        return ["docker-compose"]
+    if subprocess.run([DOCKER, "compose", "version"], capture_output=True).returncode == 0:
+        return [DOCKER, "compose"]
+    return None
+
+
+def test_compose_with_postgres_stores_trials_in_postgres(image):
+    """docker/compose.yaml --profile postgres: a trial posted to the service lands in the
+    PostgreSQL container's table."""
+    compose = _compose()
+    if compose is None:
+        pytest.skip("neither docker-compose nor docker compose")
+    from multigrasp.service.process import free_port
+
+    project = f"mgtest{uuid.uuid4().hex[:6]}"
+    port = free_port()
+    pg_image = "multigrasp-postgres:15"
+    if docker("image", "inspect", pg_image, check=False).returncode != 0:
+        pg_image = "postgres:15"
+    env = {
+        **os.environ,
+        "POSTGRES_PASSWORD": "compose-test",
+        "MULTIGRASP_DATABASE_URL": "postgresql://multigrasp:compose-test@postgres:5432/multigrasp",
+        "MULTIGRASP_POSTGRES_IMAGE": pg_image,
+        "MULTIGRASP_PUBLISH": f"127.0.0.1:{port}",
+        "MULTIGRASP_IMAGE": image,
+    }
+    base = [*compose, "-p", project, "-f", str(ROOT / "docker" / "compose.yaml")]
+    base += ["--profile", "postgres"]
+    subprocess.run([*base, "up", "-d"], env=env, check=True, timeout=300, capture_output=True)
+    try:
+        url = f"http://127.0.0.1:{port}"
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline:
+            try:
+                if _get(f"{url}/readyz")[0] == 200:
+                    break
+            except (urllib.error.URLError, OSError, json.JSONDecodeError):
+                pass
+            time.sleep(2)
+        body = {
+            "trial_id": f"{project}-1",
+            "hand": "inspire",
+            "representation": [[[0.5, 0.5]] * 5] * 12,
+            "angle_index": 1,
+            "depth_index": 1,
+            "grasp_type_index": 1,
+            "success": True,
+        }
+        assert _post(f"{url}/v1/trials", body)[0] == 201
+        pg = f"{project}_postgres_1"
+        if docker("inspect", pg, check=False).returncode != 0:
+            pg = f"{project}-postgres-1"  # Compose v2 names
+        sql = "SELECT trial_id FROM trials"
+        out = docker("exec", pg, "psql", "-U", "multigrasp", "-d", "multigrasp", "-tAc", sql)
+        assert out.stdout.split() == [f"{project}-1"]
+    finally:
+        subprocess.run([*base, "down", "-v"], env=env, timeout=120, capture_output=True)
