@@ -69,14 +69,22 @@ RUN --mount=type=secret,id=pipconf --mount=type=secret,id=cacert \
 # --------------------------------------------------------------------------------- runtime
 FROM ${BASE} AS runtime
 # tini is PID 1: it forwards SIGTERM to the server and reaps children, so `docker stop` drains
-# the in-flight plans and exits. Open3D's wheel links libusb, libgomp and libEGL/libGL, which a
-# slim image lacks. A base that already has them (the local Debian base) skips apt.
+# the in-flight plans and exits. Open3D's wheel links libusb, libgomp and libGL/libEGL, which a
+# slim image lacks. libGL and libEGL are only loaded, never used (nothing renders), so their
+# Mesa drivers (libglx-mesa0, libegl-mesa0: LLVM, Z3, ICU, ~200 MB) are replaced by empty
+# packages of the same names, built here with dpkg-deb; dpkg's state stays consistent.
 RUN set -eu; \
-    pkgs="tini libusb-1.0-0 libgomp1 libegl1 libgl1"; \
+    pkgs="tini libusb-1.0-0 libgomp1 libgl1 libegl1"; \
     if ! dpkg -s $pkgs >/dev/null 2>&1; then \
         apt-get update; \
+        for p in libglx-mesa0 libegl-mesa0; do \
+            mkdir -p /tmp/$p/DEBIAN; \
+            printf 'Package: %s\nVersion: 99:0-nodriver\nArchitecture: all\nMaintainer: multigrasp\nDescription: no GL driver: multigrasp never renders\n' "$p" \
+                > /tmp/$p/DEBIAN/control; \
+            dpkg-deb --build /tmp/$p /tmp/$p.deb >/dev/null; dpkg -i /tmp/$p.deb; \
+        done; \
         DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends $pkgs; \
-        rm -rf /var/lib/apt/lists/*; \
+        rm -rf /var/lib/apt/lists/* /tmp/lib*; \
     fi; \
     useradd --system --uid 10001 --user-group --home-dir /data --no-create-home \
         --shell /usr/sbin/nologin multigrasp; \

@@ -3,15 +3,17 @@
 # container registry: mmdebstrap makes a minimal root file system and `docker import` turns it
 # into an image. Usage: docker/base.sh NAME [DOCKER]. Needs root (or fakeroot) and mmdebstrap.
 # The suite is the host's (its apt answers for it); the mirror and apt options are the host's, so
-# a proxy or an offline snapshot set up in /etc/apt reaches the build too.
+# a proxy or an offline snapshot set up in /etc/apt reaches the build too. usrmerge (which
+# mmdebstrap installs to merge /usr, and which brings perl, 50 MB) is purged once it has run.
 set -eu
 name=${1:?usage: base.sh NAME [DOCKER]}
 docker=${2:-docker}
 . /etc/os-release
 suite=${VERSION_CODENAME:?no VERSION_CODENAME in /etc/os-release}
 # The runtime's Debian packages: the interpreter, venv, tini (PID 1), and the shared libraries
-# Open3D's wheel links against but a minimal system lacks.
-pkgs=python3,python3-venv,tini,libusb-1.0-0,libgomp1,libegl1,libgl1,ca-certificates
+# Open3D's wheel links against but a minimal system lacks. libGL/libEGL come later, in the
+# Dockerfile, without the Mesa drivers (the service never renders; see there).
+pkgs=python3,python3-venv,tini,libusb-1.0-0,libgomp1,ca-certificates
 # Host apt settings (proxy, Check-Valid-Until for snapshots) pass through as --aptopt files.
 opts=""
 for f in /etc/apt/apt.conf /etc/apt/apt.conf.d/*; do
@@ -21,6 +23,7 @@ mirror=${DEBIAN_MIRROR:-http://deb.debian.org/debian}
 security=${DEBIAN_SECURITY_MIRROR:-http://deb.debian.org/debian-security}
 # shellcheck disable=SC2086
 mmdebstrap --variant=minbase --include="$pkgs" $opts \
+  --customize-hook='chroot "$1" apt-get purge -y -qq --autoremove usrmerge' \
   --customize-hook='chroot "$1" sh -c "rm -rf /var/lib/apt/lists/* /var/cache/apt/*.bin /usr/share/doc/* /usr/share/man/* /usr/share/locale/*"' \
   "$suite" - \
   "deb $mirror $suite main" "deb $mirror $suite-updates main" "deb $security $suite-security main" \

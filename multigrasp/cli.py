@@ -285,19 +285,19 @@ def _cmd_openapi(args) -> int:
 
 
 def _cmd_trials_export(args) -> int:
-    from multigrasp.trials import TrialStore, export
+    from multigrasp.trials import describe, export, is_url, open_store
 
-    db = Path(args.db)
-    if not db.is_file():
+    db = args.db if is_url(args.db) else Path(args.db)  # a postgresql:// URL or a file
+    if not is_url(db) and not db.is_file():
         print(f"multigrasp: error: no trial store at {db}", file=sys.stderr)
         return 2
     try:
-        with TrialStore(db) as store:
+        with open_store(db) as store:
             n = export(store, args.out, hand=args.hand)
     except (RuntimeError, ValueError) as exc:
         print(f"multigrasp: error: {exc}", file=sys.stderr)
         return 2
-    print(f"exported {n} trials to {args.out}", file=sys.stderr)
+    print(f"exported {n} trials from {describe(db)} to {args.out}", file=sys.stderr)
     return 0
 
 

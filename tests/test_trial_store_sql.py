@@ -94,6 +94,15 @@ def test_same_rows_and_semantics(target):
         assert store.get("nope") is None
 
 
+def test_export_from_either_store(target, tmp_path):
+    with open_store(target) as store:
+        for i in range(3):
+            store.insert(trial(i))
+    out = tmp_path / "t.npz"
+    assert cli_main(["trials", "export", "--db", target, "--out", str(out)]) == 0
+    assert np.load(out)["features"].shape == (3, A, D, 2)
+
+
 @pytest.mark.postgres
 def test_concurrent_services_share_one_database(postgres_url):
     """Two stores (as two services) post the same retried ids at once: each stored once."""
