@@ -32,7 +32,6 @@ def main() -> int:
     ap.add_argument("--write", action="store_true")
     args = ap.parse_args()
     size = int(sh("image", "inspect", "-f", "{{.Size}}", args.image)) / 1e6
-    base = ""
     layers = []
     history = sh("history", "--no-trunc", "--format", "{{.Size}}\t{{.CreatedBy}}", args.image)
     for line in history.splitlines():
@@ -55,9 +54,13 @@ def main() -> int:
                 for ln in deb_lines[:-1]]
     deb_total = int(deb_lines[-1]) / 1024
     body = (
-        f"Image `{args.image}` {('on ' + base + ' ') if base else ''}: **{size:.0f} MB** "
-        f"(docker's uncompressed size); /opt/venv {total.split()[0]} MiB, Debian packages "
-        f"{deb_total:.0f} MiB.\n\nLayers with content:\n\n"
+        f"Image `{args.image}`: **{size:.0f} MB** (docker's uncompressed size); /opt/venv "
+        f"{total.split()[0]} MiB, Debian packages {deb_total:.0f} MiB. Left out by the "
+        "Dockerfile: the Mesa GL drivers (empty libglx-mesa0/libegl-mesa0 packages: libGL and "
+        "libEGL are loaded by Open3D, never used; ~200 MB with LLVM, Z3, ICU), usrmerge and "
+        "perl in the local base (~50 MB), Open3D's Jupyter dependencies (~70 MB), torch's C++ "
+        "headers, test suites, pip and setuptools. What remains is mostly torch's CPU build "
+        "and Open3D's CPU build.\n\nLayers with content:\n\n"
         + table(["size", "step"], layers)
         + "\n\nBiggest Python packages in /opt/venv:\n\n"
         + table(["package", "MiB"], py_rows)

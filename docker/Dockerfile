@@ -42,7 +42,6 @@ RUN --mount=type=secret,id=pipconf --mount=type=secret,id=cacert \
     $pip install --no-deps "$(python3 /src/requirements.py /src/pyproject.toml --open3d)"; \
     python3 /src/requirements.py /src/pyproject.toml $EXTRAS > /tmp/requirements.txt; \
     $pip install -r /tmp/requirements.txt; \
-    /opt/venv/bin/python -c "import open3d, torch, fcl, scipy"; \
     # Build-time only: C++ headers and CMake files of torch, pip itself, the test suites.
     site=$(/opt/venv/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])'); \
     rm -rf "$site"/torch/include "$site"/torch/share/cmake "$site"/torch/bin/test_* \
@@ -84,13 +83,17 @@ RUN set -eu; \
             dpkg-deb --build /tmp/$p /tmp/$p.deb >/dev/null; dpkg -i /tmp/$p.deb; \
         done; \
         DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends $pkgs; \
-        rm -rf /var/lib/apt/lists/* /tmp/lib*; \
+        apt-get clean; rm -rf /var/lib/apt/lists/* /var/cache/apt/* /tmp/lib*; \
     fi; \
-    useradd --system --uid 10001 --user-group --home-dir /data --no-create-home \
+    # --no-log-init: no sparse lastlog/faillog entry for uid 10001 (MBs in a layer).
+    useradd --no-log-init --system --uid 10001 --user-group --home-dir /data --no-create-home \
         --shell /usr/sbin/nologin multigrasp; \
     mkdir -p /data; chown multigrasp:multigrasp /data
 
 COPY --from=build /opt/venv /opt/venv
+# Fail the build, not the first start, when a shared library is missing.
+RUN PYTHONDONTWRITEBYTECODE=1 /opt/venv/bin/python -c \
+    "import open3d, torch, fcl, scipy, sqlalchemy, psycopg, multigrasp.service.app"
 ENV PATH=/opt/venv/bin:$PATH \
     PYTHONUNBUFFERED=1 \
     PYTHONDONTWRITEBYTECODE=1 \

@@ -4,7 +4,8 @@
 # into an image. Usage: docker/base.sh NAME [DOCKER]. Needs root (or fakeroot) and mmdebstrap.
 # The suite is the host's (its apt answers for it); the mirror and apt options are the host's, so
 # a proxy or an offline snapshot set up in /etc/apt reaches the build too. usrmerge (which
-# mmdebstrap installs to merge /usr, and which brings perl, 50 MB) is purged once it has run.
+# mmdebstrap installs to merge /usr, and which brings perl, 50 MB) is purged once it has run
+# (perl-base, which dpkg needs, stays).
 set -eu
 name=${1:?usage: base.sh NAME [DOCKER]}
 docker=${2:-docker}
@@ -23,7 +24,7 @@ mirror=${DEBIAN_MIRROR:-http://deb.debian.org/debian}
 security=${DEBIAN_SECURITY_MIRROR:-http://deb.debian.org/debian-security}
 # shellcheck disable=SC2086
 mmdebstrap --variant=minbase --include="$pkgs" $opts \
-  --customize-hook='chroot "$1" apt-get purge -y -qq --autoremove usrmerge' \
+  --customize-hook='chroot "$1" apt-get purge -y -qq --autoremove usrmerge libfile-find-rule-perl libnumber-compare-perl libtext-glob-perl perl perl-modules-5.36 libperl5.36' \
   --customize-hook='chroot "$1" sh -c "rm -rf /var/lib/apt/lists/* /var/cache/apt/*.bin /usr/share/doc/* /usr/share/man/* /usr/share/locale/*"' \
   "$suite" - \
   "deb $mirror $suite main" "deb $mirror $suite-updates main" "deb $security $suite-security main" \
