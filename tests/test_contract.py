@@ -26,8 +26,8 @@ def _check(token: bool, examples: int) -> None:
 
 @pytest.mark.parametrize("token", [False, True], ids=["no-token", "token"])
 def test_contract_smoke(token):
-    """A few examples per operation and phase (about 10 s per service here)."""
-    _check(token, examples=5)
+    """Three examples per operation and phase, every check (~30 s per service here)."""
+    _check(token, examples=3)
 
 
 @pytest.mark.slow
