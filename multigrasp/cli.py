@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from multigrasp import healthcheck
 from multigrasp.errors import MultigraspError
 
 _OBJECTS_HELP = "'builtin' or a folder of meshes (OBJ, STL, PLY, OFF, GLB, glTF) and URDFs"
@@ -89,6 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_service_commands(sub)
     _add_sim_commands(sub)
     _add_training_commands(sub)
+    healthcheck.register(sub)
     return parser
 
 
@@ -269,6 +271,10 @@ def _cmd_serve(args) -> int:
         if value is not None:
             os.environ[f"MULTIGRASP_{name.upper()}"] = str(value)
     settings = Settings()
+    from multigrasp.service.logs import logging_config
+
+    # On SIGTERM uvicorn stops accepting, lets in-flight requests finish (at most
+    # shutdown_timeout_s), then runs the lifespan's shutdown (the planner pool drains).
     uvicorn.run(
         "multigrasp.service.app:create_app",
         factory=True,
@@ -276,6 +282,9 @@ def _cmd_serve(args) -> int:
         port=settings.port,
         workers=settings.workers,
         log_level=settings.log_level,
+        log_config=logging_config(settings.log_level, settings.log_format),
+        access_log=False,
+        timeout_graceful_shutdown=settings.shutdown_timeout_s,
     )
     return 0
 
@@ -301,19 +310,19 @@ def _cmd_openapi(args) -> int:
 
 
 def _cmd_trials_export(args) -> int:
-    from multigrasp.trials import TrialStore, export
+    from multigrasp.trials import describe, export, is_url, open_store
 
-    db = Path(args.db)
-    if not db.is_file():
+    db = args.db if is_url(args.db) else Path(args.db)  # a postgresql:// URL or a file
+    if not is_url(db) and not db.is_file():
         print(f"multigrasp: error: no trial store at {db}", file=sys.stderr)
         return 2
     try:
-        with TrialStore(db) as store:
+        with open_store(db) as store:
             n = export(store, args.out, hand=args.hand)
     except (RuntimeError, ValueError) as exc:
         print(f"multigrasp: error: {exc}", file=sys.stderr)
         return 2
-    print(f"exported {n} trials to {args.out}", file=sys.stderr)
+    print(f"exported {n} trials from {describe(db)} to {args.out}", file=sys.stderr)
     return 0
 
 

@@ -10,7 +10,7 @@ import os
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, SecretStr
+from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -40,16 +40,46 @@ class Settings(BaseSettings):
     max_body_bytes: int = Field(64 * 2**20, ge=1024, description="largest request body (bytes)")
     max_points: int = Field(1_500_000, ge=10, description="most points in one cloud")
     data_dir: Path = Field(Path("data"), description="folder of the trial store trials.sqlite")
+    database_url: str | None = Field(
+        None,
+        description=(
+            "the trial store: postgresql://user:password@host:port/db for a store shared by "
+            "several services, or a SQLite path / sqlite:///path; default data_dir/trials.sqlite"
+        ),
+    )
     api_token: SecretStr | None = Field(
         None, description="when set, every route but /healthz and /readyz needs this bearer token"
     )
     log_level: Literal["critical", "error", "warning", "info", "debug"] = "info"
+    log_format: Literal["json", "text"] = Field(
+        "json", description="server logs: one JSON object per line, or plain text"
+    )
+    shutdown_timeout_s: float = Field(
+        8.0,
+        gt=0,
+        le=3600,
+        description=(
+            "on SIGTERM, how long in-flight requests may finish before the server closes them "
+            "(below docker stop's 10 s)"
+        ),
+    )
     retry_after_s: int = Field(1, ge=1, description="Retry-After (s) sent with a 503 pool-full")
     preload_hands: list[str] | None = Field(
         None, description="hands (and their models) loaded at start-up; default: all shipped"
     )
 
+    @field_validator("api_token", "database_url", mode="before")
+    @classmethod
+    def _empty_is_unset(cls, value):
+        # Compose passes `${MULTIGRASP_API_TOKEN:-}` as an empty string when it is not set.
+        return None if value == "" else value
+
     @property
     def trials_path(self) -> Path:
         """The SQLite file of the trial store."""
         return self.data_dir / "trials.sqlite"
+
+    @property
+    def trials_target(self) -> str | Path:
+        """What :func:`multigrasp.trials.open_store` opens: the URL, else the SQLite file."""
+        return self.database_url or self.trials_path
