@@ -1,4 +1,4 @@
-"""The shared trial store (docs/design.md §12): PostgreSQL through SQLAlchemy behaves as the SQLite file
+"""The shared trial store (docs/design.md §12): PostgreSQL through SQLAlchemy behaves as SQLite
 does (same rows, idempotent trial_id, conflicts), the service and `multigrasp train` use it from
 a URL, and no acknowledged trial is lost when the server is killed mid-stream (both stores).
 
