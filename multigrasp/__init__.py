@@ -19,8 +19,8 @@ __version__ = "0.1.0"
 
 #: name -> module that defines it; imported on first attribute access (PEP 562).
 _LAZY = {
-    "Planner": "multigrasp.planning.planner",
-    "PlanResult": "multigrasp.planning.planner",
+    "Planner": "multigrasp.planning.pipeline",
+    "PlanResult": "multigrasp.planning.pipeline",
     "plan_response": "multigrasp.planning.response",
 }
 

@@ -25,6 +25,12 @@ class InvalidCloudError(MultigraspError):
     status = 422
 
 
+class CloudUnitsError(InvalidCloudError):
+    """The cloud is surely not in metres (centimetres, millimetres): see planning.units."""
+
+    code = "cloud_units"
+
+
 class EmptyWorkspaceError(InvalidCloudError):
     """Every point of the cloud lies outside the requested workspace."""
 

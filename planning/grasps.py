@@ -23,7 +23,8 @@ class GraspArray:
     angle_index: np.ndarray  # (K,) int
     depth_index: np.ndarray  # (K,) int
     seed: np.ndarray  # (K,) int, row of the representation
-    width: np.ndarray  # (K,) m
+    width: np.ndarray  # (K,) m opening width: the symmetric opening the hand needs, centred
+    # on the grasp point (2·max contact offset + margin; what the pre-shape opens to)
     depth: np.ndarray  # (K,) m
     rotation: np.ndarray  # (K,3,3) grasp frame (x approach, y closing)
     translation: np.ndarray  # (K,3) grasp point
@@ -33,6 +34,7 @@ class GraspArray:
     q_grasp: np.ndarray  # (K,J) rad
     collision_free: np.ndarray  # (K,) bool
     features: np.ndarray  # (K,A,D,2) representation of the seed
+    contact_width: np.ndarray  # (K,) m between the two contacts along y; NaN until measured
 
     def __len__(self) -> int:
         return len(self.score)

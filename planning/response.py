@@ -7,7 +7,7 @@ import numpy as np
 
 from multigrasp.planning.collision import posed_primitives
 from multigrasp.planning.grasps import pose_dict
-from multigrasp.planning.planner import PlanResult
+from multigrasp.planning.pipeline import PlanResult
 
 
 def _round(x, nd: int = 6):

@@ -28,6 +28,7 @@ from multigrasp.planning.planner import (
     thumb_side,
 )
 from multigrasp.planning.preprocess import object_segments, preprocess, select_seeds
+from multigrasp.planning.ranking import contacts_hold
 from multigrasp.planning.response import plan_response
 from multigrasp.sim.camera import SIM_STREAM, DepthCamera, look_at
 from multigrasp.sim.objects import SimObject
@@ -252,14 +253,14 @@ def test_exploit_drops_grasps_whose_raw_contacts_are_below_the_floor(planner: Pl
               max_candidates=2000, candidates_per_seed=4)  # fmt: skip
 
     def holds(grasps, floor):
-        return [planner._contacts_hold(scene, grasps, j, floor) for j in range(len(grasps))]
+        rep = planner.representation
+        return [contacts_hold(rep, scene, grasps, j, floor) for j in range(len(grasps))]
 
     kept = planner.plan(cloud.points, **kw).grasps
     assert len(kept) > 0 and all(holds(kept, MIN_ANTIPODAL))
     # without the check, the representation's floor alone lets some of them through
-    unchecked = Planner()
-    unchecked._contacts_hold = lambda *args: True
-    assert not all(holds(unchecked.plan(cloud.points, **kw).grasps, MIN_ANTIPODAL))
+    assert not all(holds(planner.plan(cloud.points, contact_check=False, **kw).grasps,
+                         MIN_ANTIPODAL))  # fmt: skip
     off = planner.plan(cloud.points, min_antipodal=0.0, **kw).grasps
     assert not all(holds(off, MIN_ANTIPODAL))
 
@@ -473,17 +474,13 @@ def test_shipped_inspire_model_is_the_default(planner: Planner):
     assert res.models["ranking"] == "antipodal-prior" and res.models["decision"] is None
 
 
-def test_second_pass_when_the_best_cells_collide(planner: Planner, monkeypatch):
+def test_second_pass_when_the_best_cells_collide(planner: Planner):
     """When fewer than top_k of the first pass's candidates (each seed's best cell) survive
     collision, other cells of the same seeds get a second pass: more valid, distinct grasps."""
-    import multigrasp.planning.planner as planner_module
-
     _, cloud = _scene(6, 8)
     kw = dict(camera_pose=cloud.camera_pose, seed=0, num_seeds=256, top_k=100, max_candidates=60)
     two = planner.plan(cloud.points, **kw)
-    with monkeypatch.context() as m:
-        m.setattr(planner_module, "_next_cells", lambda s, c, o: [np.zeros((0, 5), np.int64)])
-        one = planner.plan(cloud.points, **kw)
+    one = planner.plan(cloud.points, second_pass=False, **kw)
     assert len(one.grasps) < 60  # some of the first pass collided or were suppressed
     assert len(two.grasps) > len(one.grasps) and two.num_candidates > one.num_candidates
     g = two.grasps

@@ -1,0 +1,86 @@
+"""What one plan carries from stage to stage (docs/pipeline.md, "The context").
+
+A :class:`PlanContext` is made per plan by ``Planner.plan`` and handed to each stage in turn;
+each stage reads what earlier stages wrote and writes its own fields, never an earlier
+stage's. Everything is in the cloud (camera) frame, metres, until the ``frame`` stage.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from multigrasp.hands.feasibility import FeasibilityTable
+from multigrasp.hands.hand import Hand
+from multigrasp.models.representation.base import Representation
+from multigrasp.planning.grasps import GraspArray
+from multigrasp.planning.options import PlanOptions
+from multigrasp.planning.preprocess import SceneCloud
+
+
+@dataclass
+class Part:
+    """One representation pass: the original cloud, or one augmented copy mapped back."""
+
+    rep: Representation
+    back: np.ndarray  # (3,3) rotation from the pass's frame back to the cloud frame
+    back_t: np.ndarray  # (3,)
+
+
+@dataclass
+class PlanContext:
+    """The per-plan state. Fields are grouped by the stage that writes them."""
+
+    # --- given (Planner.plan)
+    options: PlanOptions
+    hand: Hand
+    rng: np.random.Generator
+    points: np.ndarray  # (N,3) the cloud as received, camera frame, m
+    representation: Any  # the representation model (AnalyticRepresentation)
+    decision: Any  # the hand's DecisionPolicy in exploit (and explore 'uncertain'), else None
+    feasibility: FeasibilityTable  # the hand's pre-shape table
+    fingers: np.ndarray  # (S,) bool: the hand's finger spheres (collision.moving_spheres)
+    allowed: np.ndarray  # (C,) bool: the grasp types the request allows
+    colors: np.ndarray | None = None  # (N,3) in [0,1], unused by the analytic representation
+    # --- preprocess
+    scene: SceneCloud | None = None
+    # --- seeds
+    seeds: np.ndarray | None = None  # (M,) int indices into scene.points
+    # --- representation
+    parts: list[Part] = field(default_factory=list)
+    # --- decision, then ranking: per part (M,A,D,C) float32 cell scores, 0 = not a candidate
+    scores: list[np.ndarray] = field(default_factory=list)
+    # --- candidates
+    cells: list[np.ndarray] = field(default_factory=list)  # per part (K,5) [part, m, a, d, c]
+    candidates: GraspArray | None = None  # best first, at most max_candidates
+    # --- collision (final pose): the survivors, best first, with their posed spheres
+    collision_scene: Any = None  # collision.CollisionScene
+    free: GraspArray | None = None
+    free_centers: np.ndarray | None = None  # (K',S,3)
+    radii: np.ndarray | None = None  # (S,)
+    # --- verification (and the second pass, NMS without collision): the result, best first
+    grasps: GraspArray | None = None
+    num_candidates: int = 0  # candidates that went to collision checking, both passes
+    # --- the pipeline: ms per stage; counts behind the diagnostics; notes for the response
+    timing: dict[str, float] = field(default_factory=dict)
+    counts: dict[str, Any] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    _centroids: np.ndarray | None = field(default=None, repr=False)
+
+    def count(self, name: str, value: Any) -> None:
+        """Record a count for the diagnostics (plain Python numbers only)."""
+        self.counts[name] = value.item() if isinstance(value, np.generic) else value
+
+    def add_count(self, name: str, value: int) -> None:
+        self.counts[name] = int(self.counts.get(name, 0)) + int(value)
+
+    def seed_centroids(self) -> np.ndarray:
+        """(M,3) centroid of each seed's object segment (``ranking.segment_centroids``),
+        computed once for the scorers that need it (the parts share the seeds)."""
+        if self._centroids is None:
+            from multigrasp.planning.ranking import segment_centroids
+
+            self._centroids = segment_centroids(self.scene, self.parts[0].rep.seed_index)
+        return self._centroids

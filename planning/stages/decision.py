@@ -1,0 +1,86 @@
+"""Stage ``decision``: a score per cell (M,A,D,C) for every part.
+
+``Decide`` (exploit): the decision model's success probability, or the antipodal prior
+without one, over the cells the hand can take inside the approach cone and, with the
+``AntipodalFloor`` term, at or above the antipodal floor. ``Explore`` (the paper's
+data-collection policy): per seed one grasp type, drawn uniformly (or by the model's
+uncertainty, ``explore_types='uncertain'``), at its best cell by antipodal score.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from multigrasp.errors import InvalidParameterError
+from multigrasp.planning.cells import (
+    explore_cells,
+    in_approach_cone,
+    ranked_cells,
+    uncertain_types,
+    valid_cells,
+)
+from multigrasp.planning.context import PlanContext
+from multigrasp.planning.ranking import ANTIPODAL_FLOOR, AntipodalFloor
+
+
+def _valid(ctx: PlanContext) -> list[np.ndarray]:
+    cone = [in_approach_cone(ctx.scene, p.rep, ctx.options.max_approach_angle) for p in ctx.parts]
+    ctx.count("seeds_in_cone", int(cone[0].sum()))
+    return [
+        valid_cells(p.rep, ctx.allowed, ok, ctx.feasibility)
+        for p, ok in zip(ctx.parts, cone, strict=True)
+    ]
+
+
+def _seeds_with_cells(scores: np.ndarray) -> int:
+    return int((scores > 0).any(axis=tuple(range(1, scores.ndim))).sum())
+
+
+class Decide:
+    name = "decision"
+
+    def __init__(self, floor: AntipodalFloor | None = ANTIPODAL_FLOOR):
+        self.floor = floor
+
+    def run(self, ctx: PlanContext) -> None:
+        floor = self.floor if self.floor is not None and self.floor.active(ctx) else None
+        scores = []
+        for part, valid in zip(ctx.parts, _valid(ctx), strict=True):
+            if len(part.rep) and floor is not None:
+                before = _seeds_with_cells(valid)
+                valid &= floor.mask(ctx, part.rep)
+                if part is ctx.parts[0]:
+                    ctx.count("floor_removed_seeds", before - _seeds_with_cells(valid))
+            scores.append(
+                ranked_cells(part.rep, ctx.hand, valid, ctx.decision, ctx.scene.raw_points)
+            )
+        ctx.scores = scores
+        ctx.count("seeds_scored", _seeds_with_cells(scores[0]))
+
+
+class Explore:
+    name = "decision"
+
+    def run(self, ctx: PlanContext) -> None:
+        uncertain = ctx.options.explore_types == "uncertain"
+        if uncertain and ctx.decision is None:
+            raise InvalidParameterError(
+                f"explore_types='uncertain' needs a decision model for hand {ctx.hand.name!r}"
+            )
+        scores = []
+        for part, valid in zip(ctx.parts, _valid(ctx), strict=True):
+            rep = part.rep
+            M = len(rep)
+            if M == 0:
+                A, D = rep.scores.shape[1:]
+                scores.append(np.zeros((0, A, D, len(ctx.hand.grasp_types)), np.float32))
+                continue
+            if uncertain:
+                types = uncertain_types(
+                    ctx.decision, rep, ctx.hand, ctx.scene.raw_points, valid, ctx.rng
+                )
+            else:  # the paper's data-collection policy: a random allowed type
+                types = ctx.rng.choice(np.flatnonzero(ctx.allowed), size=M)
+            scores.append(explore_cells(valid, rep.scores, types, ctx.rng))
+        ctx.scores = scores
+        ctx.count("seeds_scored", _seeds_with_cells(scores[0]))
