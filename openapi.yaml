@@ -493,6 +493,28 @@ components:
       - name
       - card
       title: DecisionInfo
+    Diagnostic:
+      properties:
+        code:
+          type: string
+          title: Code
+          description: stable machine-readable code, e.g. confidence_cut
+        message:
+          type: string
+          title: Message
+        count:
+          anyOf:
+          - type: integer
+          - type: number
+          - type: 'null'
+          title: Count
+          description: the number the message is about
+      type: object
+      required:
+      - code
+      - message
+      title: Diagnostic
+      description: One reason or hint, in plain words, with the count behind it when there is one.
     GraspOut:
       properties:
         rank:
@@ -525,20 +547,27 @@ components:
         width:
           type: number
           title: Width
-          description: opening between the contacts (m)
+          description: 'contact width (m): the distance between the two contacts along the closing axis
+            (grasp_pose''s y)'
+        opening_width:
+          type: number
+          title: Opening Width
+          description: 'opening width (m): the symmetric opening, centred on the grasp point, that clears
+            both contacts (2 × the larger contact offset + margin); what the pre-shape opens to'
         depth:
           type: number
           title: Depth
           description: fingertip depth past the grasp point (m)
         grasp_pose:
           $ref: '#/components/schemas/Pose'
-          description: x = approach, y = closing (GraspNet convention)
+          description: 'the grasp frame at the grasp point: x = approach, y = closing (GraspNet convention)'
         hand_pose:
           $ref: '#/components/schemas/Pose'
-          description: the wrist (arm flange) at the grasp
+          description: the wrist/flange frame of the hand profile (its `wrist` frame, where the hand mounts
+            on the arm) at the grasp
         pregrasp_hand_pose:
           $ref: '#/components/schemas/Pose'
-          description: the wrist before the approach
+          description: the same wrist/flange frame approach_distance back along the approach
         posture:
           $ref: '#/components/schemas/Postures'
         collision_free:
@@ -574,6 +603,7 @@ components:
       - angle_index
       - depth_index
       - width
+      - opening_width
       - depth
       - grasp_pose
       - hand_pose
@@ -778,7 +808,7 @@ components:
       type: object
     PlanOptionsIn:
       additionalProperties: false
-      description: The planner options of DESIGN §9 (the fields of ``PlanOptions``).
+      description: The planner options of DESIGN §9 (derived from ``planning.options``).
       properties:
         hand:
           anyOf:
@@ -797,13 +827,14 @@ components:
           type: integer
         max_candidates:
           default: 500
-          description: cells kept before collision
+          description: cells kept before the collision check
           maximum: 5000
           minimum: 1
           title: Max Candidates
           type: integer
         collision_check:
           default: true
+          description: check the posed hand and its approach against the scene
           title: Collision Check
           type: boolean
         grasp_types:
@@ -820,7 +851,7 @@ components:
           title: Grasp Types
         mode:
           default: exploit
-          description: explore = the paper's data-collection policy
+          description: exploit ranks; explore = the paper's data-collection policy
           enum:
           - exploit
           - explore
@@ -867,6 +898,15 @@ components:
           - $ref: '#/components/schemas/WorkspaceIn'
           - type: 'null'
           default: null
+          description: box {min, max} (m) the scene is cropped to; world frame with a pose
+        frame:
+          default: camera
+          description: 'frame of every returned pose: camera (the cloud''s) or world (needs camera_pose)'
+          enum:
+          - camera
+          - world
+          title: Frame
+          type: string
         num_seeds:
           default: 1024
           description: grasp points sampled
@@ -883,7 +923,8 @@ components:
           type: number
         min_antipodal:
           default: 0.3
-          description: 'exploit: lowest antipodal score ranked'
+          description: 'exploit: lowest antipodal score ranked, and the contact check''s floor; 0 turns
+            both off'
           maximum: 1.0
           minimum: 0.0
           title: Min Antipodal
@@ -912,6 +953,26 @@ components:
           description: 'exploit: lowest ranking score returned, so no grasp may come back; default 0.5
             with a decision model (below it the model predicts a failure), 0 with the antipodal prior'
           title: Min Score
+        thumb_side:
+          default: true
+          description: 'exploit: turn a grasp so the object''s centroid is on the thumb''s side'
+          title: Thumb Side
+          type: boolean
+        unseen_check:
+          default: true
+          description: 'exploit: refuse fingers that reach into space the camera never saw'
+          title: Unseen Check
+          type: boolean
+        contact_check:
+          default: true
+          description: 'exploit: re-measure the contacts on the raw points (min_antipodal)'
+          title: Contact Check
+          type: boolean
+        second_pass:
+          default: true
+          description: 'exploit: top up from the seeds'' next cells when fewer than top_k pass'
+          title: Second Pass
+          type: boolean
       title: PlanOptionsIn
       type: object
     PlanRequest:
@@ -962,13 +1023,14 @@ components:
           type: integer
         max_candidates:
           default: 500
-          description: cells kept before collision
+          description: cells kept before the collision check
           maximum: 5000
           minimum: 1
           title: Max Candidates
           type: integer
         collision_check:
           default: true
+          description: check the posed hand and its approach against the scene
           title: Collision Check
           type: boolean
         grasp_types:
@@ -985,7 +1047,7 @@ components:
           title: Grasp Types
         mode:
           default: exploit
-          description: explore = the paper's data-collection policy
+          description: exploit ranks; explore = the paper's data-collection policy
           enum:
           - exploit
           - explore
@@ -1032,6 +1094,15 @@ components:
           - $ref: '#/components/schemas/WorkspaceIn'
           - type: 'null'
           default: null
+          description: box {min, max} (m) the scene is cropped to; world frame with a pose
+        frame:
+          default: camera
+          description: 'frame of every returned pose: camera (the cloud''s) or world (needs camera_pose)'
+          enum:
+          - camera
+          - world
+          title: Frame
+          type: string
         num_seeds:
           default: 1024
           description: grasp points sampled
@@ -1048,7 +1119,8 @@ components:
           type: number
         min_antipodal:
           default: 0.3
-          description: 'exploit: lowest antipodal score ranked'
+          description: 'exploit: lowest antipodal score ranked, and the contact check''s floor; 0 turns
+            both off'
           maximum: 1.0
           minimum: 0.0
           title: Min Antipodal
@@ -1077,6 +1149,26 @@ components:
           description: 'exploit: lowest ranking score returned, so no grasp may come back; default 0.5
             with a decision model (below it the model predicts a failure), 0 with the antipodal prior'
           title: Min Score
+        thumb_side:
+          default: true
+          description: 'exploit: turn a grasp so the object''s centroid is on the thumb''s side'
+          title: Thumb Side
+          type: boolean
+        unseen_check:
+          default: true
+          description: 'exploit: refuse fingers that reach into space the camera never saw'
+          title: Unseen Check
+          type: boolean
+        contact_check:
+          default: true
+          description: 'exploit: re-measure the contacts on the raw points (min_antipodal)'
+          title: Contact Check
+          type: boolean
+        second_pass:
+          default: true
+          description: 'exploit: top up from the seeds'' next cells when fewer than top_k pass'
+          title: Second Pass
+          type: boolean
         cloud:
           $ref: '#/components/schemas/CloudIn'
       required:
@@ -1091,11 +1183,24 @@ components:
         hand:
           type: string
           title: Hand
+        frame:
+          type: string
+          enum:
+          - camera
+          - world
+          title: Frame
+          description: the frame of every returned pose
         grasps:
           items:
             $ref: '#/components/schemas/GraspOut'
           type: array
           title: Grasps
+        diagnostics:
+          items:
+            $ref: '#/components/schemas/Diagnostic'
+          type: array
+          title: Diagnostics
+          description: why the answer is what it is; never empty when grasps is empty
         timing_ms:
           additionalProperties:
             type: number
@@ -1108,13 +1213,22 @@ components:
       required:
       - request_id
       - hand
+      - frame
       - grasps
+      - diagnostics
       - timing_ms
       - models
       title: PlanResponse
       description: The body of ``POST /v1/grasps``, identical to ``multigrasp plan --json``.
     Pose:
       properties:
+        frame:
+          type: string
+          enum:
+          - camera
+          - world
+          title: Frame
+          description: the frame the pose is in
         position:
           items:
             type: number
@@ -1142,14 +1256,15 @@ components:
           maxItems: 4
           minItems: 4
           title: Quaternion
-          description: '[x, y, z, w]'
+          description: the same rotation as a unit quaternion [x, y, z, w]
       type: object
       required:
+      - frame
       - position
       - rotation
       - quaternion
       title: Pose
-      description: A rigid pose in the cloud frame.
+      description: 'A rigid pose in ``frame``: the camera (cloud) frame, or the world through camera_pose.'
     Posture:
       properties:
         joints:

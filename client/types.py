@@ -17,10 +17,13 @@ GRASPNET_HEIGHT = 0.02
 
 
 class Pose(BaseModel):
-    """A rigid pose: position (3,) m, rotation (3,3), quaternion [x, y, z, w]."""
+    """A rigid pose: position (3,) m, rotation (3,3) (columns = the frame's axes),
+    quaternion [x, y, z, w]; ``frame`` "camera" (the cloud's) or "world" (through the
+    request's camera_pose); None from servers that predate it (then: camera)."""
 
     model_config = ConfigDict(extra="allow")
 
+    frame: str | None = None
     position: list[float]
     rotation: list[list[float]]
     quaternion: list[float]
@@ -62,10 +65,15 @@ class Grasp(BaseModel):
     grasp_type_index: int
     angle_index: int
     depth_index: int
-    width: float = Field(description="m")
+    width: float = Field(description="contact width (m): between the two contacts along y")
+    opening_width: float | None = Field(
+        None,
+        description="opening width (m): the symmetric opening the hand needs (None from "
+        "older servers)",
+    )
     depth: float = Field(description="m")
     grasp_pose: Pose
-    hand_pose: Pose
+    hand_pose: Pose = Field(description="the wrist/flange frame of the hand profile")
     pregrasp_hand_pose: Pose
     posture: Postures
     collision_free: bool
@@ -78,9 +86,11 @@ class Grasp(BaseModel):
 class GraspSet:
     """An array-backed set of K grasps (graspnetAPI's GraspGroup in spirit).
 
-    Arrays: score, antipodal_score, width, depth (K,) float64; grasp_type_index, angle_index,
-    depth_index (K,) int64; rotation (K,3,3); translation (K,3) m; hand_pose, pregrasp (K,4,4);
-    representation (K,A,D,2) float32. ``grasps[i]`` / iteration give typed :class:`Grasp`.
+    Arrays: score, antipodal_score, width (contact), opening_width (NaN from older servers),
+    depth (K,) float64; grasp_type_index, angle_index, depth_index (K,) int64; rotation (K,3,3);
+    translation (K,3) m; hand_pose, pregrasp (K,4,4), in ``frame``; representation (K,A,D,2)
+    float32. ``diagnostics``: the response's ``[{code, message, count?}]`` (why it is empty).
+    ``grasps[i]`` / iteration give typed :class:`Grasp`.
     """
 
     def __init__(
@@ -90,16 +100,23 @@ class GraspSet:
         request_id: str | None = None,
         timing_ms: dict[str, float] | None = None,
         models: dict[str, Any] | None = None,
+        frame: str = "camera",
+        diagnostics: Sequence[dict[str, Any]] | None = None,
     ):
         self._grasps = list(grasps)
         self.hand = hand
         self.request_id = request_id
         self.timing_ms = dict(timing_ms or {})
         self.models = dict(models or {})
+        self.frame = frame
+        self.diagnostics = [dict(d) for d in diagnostics or ()]
         g = self._grasps
         self.score = np.array([x.score for x in g], np.float64)
         self.antipodal_score = np.array([x.antipodal_score for x in g], np.float64)
         self.width = np.array([x.width for x in g], np.float64)
+        self.opening_width = np.array(
+            [np.nan if x.opening_width is None else x.opening_width for x in g], np.float64
+        )
         self.depth = np.array([x.depth for x in g], np.float64)
         self.grasp_type_index = np.array([x.grasp_type_index for x in g], np.int64)
         self.angle_index = np.array([x.angle_index for x in g], np.int64)
@@ -118,7 +135,8 @@ class GraspSet:
         grasps = [
             Grasp.model_validate({**g, "hand": hand, "request_id": rid}) for g in body["grasps"]
         ]
-        return cls(grasps, hand, rid, body.get("timing_ms"), body.get("models"))
+        return cls(grasps, hand, rid, body.get("timing_ms"), body.get("models"),
+                   body.get("frame") or "camera", body.get("diagnostics"))  # fmt: skip
 
     def __len__(self) -> int:
         return len(self._grasps)
@@ -139,8 +157,9 @@ class GraspSet:
         """A GraspSet of the grasps at ``index`` (ints, in that order)."""
         idx = np.asarray(index, np.int64).reshape(-1)
         return GraspSet(
-            [self._grasps[i] for i in idx], self.hand, self.request_id, self.timing_ms, self.models
-        )
+            [self._grasps[i] for i in idx], self.hand, self.request_id, self.timing_ms,
+            self.models, self.frame, self.diagnostics,
+        )  # fmt: skip
 
     def sorted(self, by: str = "score", descending: bool = True) -> GraspSet:
         """Sorted by an array attribute (``score``, ``width``, ``antipodal_score``, ...)."""
@@ -172,11 +191,12 @@ class GraspSet:
 
     def to_graspnet_array(self, height: float = GRASPNET_HEIGHT, object_id: int = -1) -> np.ndarray:
         """(K,17) float64 GraspNet GraspGroup rows:
-        [score, width, height, depth, R (9, row-major), t (3), object_id]."""
+        [score, width, height, depth, R (9, row-major), t (3), object_id]; width is the
+        opening width (GraspNet's gripper width), the contact width from older servers."""
         K = len(self)
         out = np.empty((K, 17), np.float64)
         out[:, 0] = self.score
-        out[:, 1] = self.width
+        out[:, 1] = np.where(np.isfinite(self.opening_width), self.opening_width, self.width)
         out[:, 2] = height
         out[:, 3] = self.depth
         out[:, 4:13] = self.rotation.reshape(K, 9)

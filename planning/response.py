@@ -1,13 +1,22 @@
 """The response body of DESIGN §9, built from a PlanResult; the CLI's --json and the HTTP API
-both emit exactly this."""
+both emit exactly this.
+
+Every pose carries its ``frame`` ("camera": the cloud's; "world": through ``camera_pose``) and
+is ``{frame, position [x,y,z] m, rotation 3×3 (columns = the frame's axes), quaternion
+[x, y, z, w]}``. ``diagnostics`` explains the answer from the counts the stages recorded
+(``PlanResult.counts``): never empty when no grasp came back.
+"""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from multigrasp.planning.collision import posed_primitives
 from multigrasp.planning.grasps import pose_dict
 from multigrasp.planning.pipeline import PlanResult
+from multigrasp.planning.units import HINT_EXTENT
 
 
 def _round(x, nd: int = 6):
@@ -26,8 +35,8 @@ def posture_dict(hand, q: np.ndarray) -> dict:
 
 
 def geometry_list(prim: dict[str, np.ndarray], k: int) -> list[dict]:
-    """Grasp k's posed collision primitives in the cloud frame, as the collision check uses
-    them: capsules {a, b, radius} and boxes {center, rotation, half_extents}."""
+    """Grasp k's posed collision primitives in the response's frame, as the collision check
+    uses them: capsules {a, b, radius} and boxes {center, rotation, half_extents}."""
     out: list[dict] = []
     for a, b, r in zip(prim["cap_a"][k], prim["cap_b"][k], prim["cap_r"], strict=True):
         out.append({"type": "capsule", "a": _round(a), "b": _round(b), "radius": float(r)})
@@ -38,15 +47,21 @@ def geometry_list(prim: dict[str, np.ndarray], k: int) -> list[dict]:
     return out
 
 
+def _pose(T: np.ndarray, frame: str) -> dict:
+    return {"frame": frame, **pose_dict(T)}
+
+
 def plan_response(result: PlanResult, include_geometry: bool = False) -> dict:
-    """The JSON-ready body: request_id, hand, grasps, timing_ms, models."""
-    g, hand = result.grasps, result.hand
+    """The JSON-ready body: request_id, hand, frame, grasps, diagnostics, timing_ms, models."""
+    g, hand, frame = result.grasps, result.hand, result.frame
     prim = posed_primitives(hand, g.q_preshape, g.wrist) if include_geometry and len(g) else None
     grasps = []
     for k in range(len(g)):
         R, t = g.rotation[k], g.translation[k]
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = R, t
+        opening = float(g.width[k])
+        contact = float(g.contact_width[k])
         item = {
             "rank": k + 1,
             "score": round(float(g.score[k]), 6),
@@ -55,11 +70,12 @@ def plan_response(result: PlanResult, include_geometry: bool = False) -> dict:
             "grasp_type_index": int(g.type_index[k]),
             "angle_index": int(g.angle_index[k]),
             "depth_index": int(g.depth_index[k]),
-            "width": round(float(g.width[k]), 6),
+            "width": round(contact if math.isfinite(contact) else opening, 6),
+            "opening_width": round(opening, 6),
             "depth": round(float(g.depth[k]), 6),
-            "grasp_pose": pose_dict(T),
-            "hand_pose": pose_dict(g.wrist[k]),
-            "pregrasp_hand_pose": pose_dict(g.pregrasp[k]),
+            "grasp_pose": _pose(T, frame),
+            "hand_pose": _pose(g.wrist[k], frame),
+            "pregrasp_hand_pose": _pose(g.pregrasp[k], frame),
             "posture": {
                 "preshape": posture_dict(hand, g.q_preshape[k]),
                 "grasp": posture_dict(hand, g.q_grasp[k]),
@@ -73,7 +89,134 @@ def plan_response(result: PlanResult, include_geometry: bool = False) -> dict:
     return {
         "request_id": result.request_id,
         "hand": hand.name,
+        "frame": frame,
         "grasps": grasps,
+        "diagnostics": diagnostics(result),
         "timing_ms": {k: round(v, 3) for k, v in result.timing_ms.items()},
         "models": result.models,
     }
+
+
+# ----------------------------------------------------------------------------- diagnostics
+def _d(code: str, message: str, count: int | float | None = None) -> dict:
+    out: dict = {"code": code, "message": message}
+    if count is not None:
+        out["count"] = count
+    return out
+
+
+def diagnostics(result: PlanResult) -> list[dict]:
+    """``[{code, message, count?}]``: deprecation notes and frame/unit hints always; for an
+    empty answer also why (``no_grasp`` first), then the counts stage by stage."""
+    c = result.counts
+    out = [_d("deprecated_option", note) for note in result.notes]
+    out += hints(c)
+    if len(result.grasps):
+        return out
+    return [_d("no_grasp", "no grasp came back: " + _reason(result)), *_funnel(result), *out]
+
+
+def hints(c: dict) -> list[dict]:
+    """Hints that the cloud is in the wrong unit or frame (from the preprocess counts)."""
+    out = []
+    extent = c.get("extent_m")
+    if extent is not None and extent > HINT_EXTENT:
+        out.append(_d("cloud_extent", f"the kept points span {extent:.1f} m, where a work "
+                      "cell's cloud spans about a metre: is the cloud in centimetres, or a "
+                      "workspace missing?", extent))  # fmt: skip
+    if not c.get("camera_pose", True):
+        behind = c.get("behind_camera", 0.0)
+        if behind > 0.5:
+            out.append(_d("behind_camera", f"{100 * behind:.0f} % of the points lie behind "
+                          "the camera (z ≤ 0): the cloud looks like it is in a world frame; "
+                          "send the camera-frame cloud with camera_pose", behind))  # fmt: skip
+        dist = c.get("plane_distance_m")
+        if dist is not None and dist < 0.05:
+            out.append(_d("plane_at_origin", f"the support plane passes {100 * dist:.1f} cm "
+                          "from the cloud's origin, where the camera should be: the cloud "
+                          "looks like it is in a world frame; send the camera-frame cloud "
+                          "with camera_pose", dist))  # fmt: skip
+    up = c.get("plane_up")
+    if up is not None and up < -0.5:
+        out.append(_d("plane_faces_away", "the support plane's top faces away from the "
+                      "camera in the world that camera_pose gives (the camera would be under "
+                      "the table): is camera_pose world→camera instead of camera→world?",
+                      up))  # fmt: skip
+    return out
+
+
+def _funnel(result: PlanResult) -> list[dict]:
+    """The counts behind an empty answer, in pipeline order, in plain words."""
+    c, opts = result.counts, result.options
+    out = []
+    if "points_kept" in c:
+        where = " inside the workspace" if c.get("workspace") else ""
+        out.append(_d("points_kept", f"{c['points_kept']} of {c['points_received']} points "
+                      f"kept{where}", c["points_kept"]))  # fmt: skip
+    if "plane_found" in c:
+        if c["plane_found"]:
+            msg = f"support plane found ({c['plane_voxels']} of {c['voxels']} voxels on it)"
+        else:
+            msg = "no support plane found: nothing is taken for the table"
+        out.append(_d("support_plane", msg, c.get("plane_voxels", 0)))
+    rows = [
+        ("seeds", "grasp points sampled on object surfaces (off the support plane)"),
+        (
+            "seeds_feasible",
+            "of them have a parallel grasp the hand can close (contacts on both "
+            "sides, within its width)",
+        ),
+        (
+            "seeds_in_cone",
+            "of them can be approached within the approach cone (from above, or "
+            "along the camera's view without a camera pose)",
+        ),
+        (
+            "floor_removed_seeds",
+            "lost every cell to the antipodal floor (min_antipodal "
+            f"{opts.min_antipodal if opts else ''})",
+        ),
+        (
+            "seeds_scored",
+            "grasp points have a cell the hand can pre-shape and the ranking scores above 0",
+        ),
+        (
+            "cut_removed_seeds",
+            "of them lost every cell to the confidence cut (min_score "
+            f"{c.get('min_score', '')}): the ranking predicts failure there; "
+            "lower min_score to see them",
+        ),
+        ("candidates", "candidate grasps went to the collision check"),
+        ("second_pass_candidates", "more candidates from the seeds' next cells (second pass)"),
+        ("collision_removed", "collided with the scene in their final pose"),
+        ("unseen_space_removed", "reached into space the camera never observed"),
+        ("corridor_removed", "collided on their approach"),
+        ("suppressed", "were suppressed as near-duplicates of better grasps"),
+        ("contact_check_removed", "failed the contact check on the raw points"),
+        ("verification_removed", "failed the exact collision check"),
+    ]
+    for key, words in rows:
+        if key in c:
+            out.append(_d(key, f"{c[key]} {words}", c[key]))
+    return out
+
+
+def _reason(result: PlanResult) -> str:
+    """The first stage whose survivors ran out."""
+    c = result.counts
+    if c.get("seeds", 1) == 0:
+        return "no object surface to grasp (every point is on the support plane or cropped)"
+    if c.get("seeds_feasible", 1) == 0:
+        return "no grasp point has a parallel grasp the hand can close"
+    if c.get("seeds_in_cone", 1) == 0:
+        return "no grasp point can be approached within the approach cone"
+    scored = c.get("seeds_scored", 1)
+    if scored == 0:
+        return "no cell passed the hand's pre-shape table and the ranking's floor"
+    if scored - c.get("cut_removed_seeds", 0) <= 0:
+        return f"the confidence cut (min_score {c.get('min_score')}) refused every cell"
+    if c.get("candidates", 1) == 0:
+        return "no candidate grasp could be posed"
+    if result.options is not None and not result.options.collision_check:
+        return "every candidate was suppressed"
+    return "every candidate was refused by the collision and verification checks"

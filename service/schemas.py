@@ -3,17 +3,18 @@
 Requests are strict: unknown fields, NaN and ±Inf are refused with a 422 that names the field
 path. Responses mirror :func:`multigrasp.planning.response.plan_response` field for field; the
 service returns that dict as is and these models only document it (a test keeps them equal).
-Units: metres, radians; poses are ``{position, rotation (3×3, columns = frame axes),
-quaternion [x, y, z, w]}`` in the cloud (camera) frame.
+Units: metres, radians; poses are ``{frame, position, rotation (3×3, columns = frame axes),
+quaternion [x, y, z, w]}``, in the camera (cloud) frame unless the request asks for
+``frame: "world"``. The plan options come from one declaration, ``planning.options``.
 """
 
 from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
 
-from multigrasp.planning.planner import ANTIPODAL_SCALE, CENTROID_SCALE, MIN_ANTIPODAL, MIN_SCORE
+from multigrasp.planning.options import PlanOptions, request_fields
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 Vec4 = Annotated[list[float], Field(min_length=4, max_length=4)]
@@ -50,69 +51,33 @@ class CloudIn(_Request):
         return self
 
 
-class WorkspaceIn(_Request):
-    """An axis-aligned box (m): world frame when ``camera_pose`` is given, else cloud frame."""
+def _plan_options_in() -> type[BaseModel]:
+    """The request's options, derived from the one declaration
+    (:class:`multigrasp.planning.options.PlanOptions`) without its library-only fields."""
+    model = create_model(
+        "PlanOptionsIn",
+        __base__=_PlanOptionsBase,
+        __doc__="The planner options of DESIGN §9 (derived from ``planning.options``).",
+        **request_fields(),
+    )
+    return model
 
-    min: Vec3
-    max: Vec3
 
+class _PlanOptionsBase(_Request):
+    # strict: "true" is not a bool, "10" not an int (the cloud's own model stays lax)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
 
-class PlanOptionsIn(_Request):
-    """The planner options of DESIGN §9 (the fields of ``PlanOptions``)."""
-
-    hand: str | dict[str, Any] = Field(
-        "inspire", description="a shipped profile name (GET /v1/hands) or an inline profile"
-    )
-    top_k: int = Field(10, ge=1, le=100, description="grasps returned")
-    max_candidates: int = Field(500, ge=1, le=5000, description="cells kept before collision")
-    collision_check: bool = True
-    grasp_types: list[str | int] | None = Field(
-        None, min_length=1, description="allowed grasp types (names or indices); default all"
-    )
-    mode: Literal["exploit", "explore"] = Field(
-        "exploit", description="explore = the paper's data-collection policy"
-    )
-    augment: int = Field(0, ge=0, le=10, description="random rigid copies of the cloud")
-    include_geometry: bool = Field(False, description="return posed collision primitives")
-    seed: int | None = Field(None, ge=0, le=2**63 - 1, description="random seed")
-    camera_pose: Matrix4 | None = Field(
-        None, description="4×4 rigid camera→world transform (row-major)"
-    )
-    workspace: WorkspaceIn | None = None
-    num_seeds: int = Field(1024, ge=16, le=4096, description="grasp points sampled")
-    approach_distance: float = Field(0.10, ge=0.0, le=0.3, description="pre-grasp stand-off (m)")
-    min_antipodal: float = Field(
-        MIN_ANTIPODAL, ge=0.0, le=1.0, description="exploit: lowest antipodal score ranked"
-    )
-    centroid_scale: float = Field(
-        CENTROID_SCALE,
-        ge=0.0,
-        le=1.0,
-        description="exploit: lever-arm weight scale (m), 1/(1+(d/scale)^2); 0 turns it off",
-    )
-    antipodal_scale: float = Field(
-        ANTIPODAL_SCALE,
-        ge=0.0,
-        le=1.0,
-        description="exploit with a decision model: antipodal weight min(1, s/scale); 0: off",
-    )
-    min_score: float | None = Field(
-        None,
-        ge=0.0,
-        le=1.0,
-        description=(
-            f"exploit: lowest ranking score returned, so no grasp may come back; default "
-            f"{MIN_SCORE} with a decision model (below it the model predicts a failure), 0 "
-            "with the antipodal prior"
-        ),
-    )
+    _world_needs_pose = model_validator(mode="after")(PlanOptions._world_needs_pose)
 
     def planner_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of ``Planner.plan`` (every option, workspace as a dict)."""
         return self.model_dump(exclude={"cloud"})
 
 
-class PlanRequest(PlanOptionsIn):
+PlanOptionsIn = _plan_options_in()
+
+
+class PlanRequest(PlanOptionsIn):  # type: ignore[misc, valid-type]
     """``POST /v1/grasps`` as JSON: the cloud plus the options."""
 
     model_config = ConfigDict(
@@ -145,11 +110,12 @@ class PlanMultipart(BaseModel):
 
 
 class Pose(BaseModel):
-    """A rigid pose in the cloud frame."""
+    """A rigid pose in ``frame``: the camera (cloud) frame, or the world through camera_pose."""
 
+    frame: Literal["camera", "world"] = Field(description="the frame the pose is in")
     position: Vec3 = Field(description="m")
     rotation: Matrix3 = Field(description="3×3, columns are the frame's axes")
-    quaternion: Vec4 = Field(description="[x, y, z, w]")
+    quaternion: Vec4 = Field(description="the same rotation as a unit quaternion [x, y, z, w]")
 
 
 class Posture(BaseModel):
@@ -188,11 +154,27 @@ class GraspOut(BaseModel):
     grasp_type_index: int = Field(description="c, index into the hand's grasp types")
     angle_index: int = Field(description="a, in-plane angle θ = a·π/A")
     depth_index: int = Field(description="d, index into the depths")
-    width: float = Field(description="opening between the contacts (m)")
+    width: float = Field(
+        description="contact width (m): the distance between the two contacts along the "
+        "closing axis (grasp_pose's y)"
+    )
+    opening_width: float = Field(
+        description="opening width (m): the symmetric opening, centred on the grasp point, "
+        "that clears both contacts (2 × the larger contact offset + margin); what the "
+        "pre-shape opens to"
+    )
     depth: float = Field(description="fingertip depth past the grasp point (m)")
-    grasp_pose: Pose = Field(description="x = approach, y = closing (GraspNet convention)")
-    hand_pose: Pose = Field(description="the wrist (arm flange) at the grasp")
-    pregrasp_hand_pose: Pose = Field(description="the wrist before the approach")
+    grasp_pose: Pose = Field(
+        description="the grasp frame at the grasp point: x = approach, y = closing "
+        "(GraspNet convention)"
+    )
+    hand_pose: Pose = Field(
+        description="the wrist/flange frame of the hand profile (its `wrist` frame, where the "
+        "hand mounts on the arm) at the grasp"
+    )
+    pregrasp_hand_pose: Pose = Field(
+        description="the same wrist/flange frame approach_distance back along the approach"
+    )
     posture: Postures
     collision_free: bool
     representation: list[list[list[float]]] = Field(description="A×D×2 seed representation")
@@ -207,12 +189,24 @@ class ModelsOut(BaseModel):
     ranking: Literal["decision-model", "antipodal-prior", "explore"]
 
 
+class Diagnostic(BaseModel):
+    """One reason or hint, in plain words, with the count behind it when there is one."""
+
+    code: str = Field(description="stable machine-readable code, e.g. confidence_cut")
+    message: str
+    count: int | float | None = Field(None, description="the number the message is about")
+
+
 class PlanResponse(BaseModel):
     """The body of ``POST /v1/grasps``, identical to ``multigrasp plan --json``."""
 
     request_id: str
     hand: str
+    frame: Literal["camera", "world"] = Field(description="the frame of every returned pose")
     grasps: list[GraspOut]
+    diagnostics: list[Diagnostic] = Field(
+        description="why the answer is what it is; never empty when grasps is empty"
+    )
     timing_ms: dict[str, float] = Field(description="per planner stage and total (ms)")
     models: ModelsOut
 

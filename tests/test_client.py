@@ -105,7 +105,8 @@ def test_grasp_set_ops(server, cloud):
     arr = grasps.to_graspnet_array()
     assert arr.shape == (len(grasps), 17)
     g = grasps[0]
-    np.testing.assert_allclose(arr[0, :4], [g.score, g.width, 0.02, g.depth])
+    np.testing.assert_allclose(arr[0, :4], [g.score, g.opening_width, 0.02, g.depth])
+    assert g.width <= g.opening_width  # the contacts lie within the opening
     np.testing.assert_allclose(arr[0, 4:13], np.asarray(g.grasp_pose.rotation).reshape(9))
     np.testing.assert_allclose(arr[0, 13:16], g.grasp_pose.position)
     assert np.all(arr[:, 16] == -1)

@@ -27,4 +27,12 @@ class Preprocess:
         ctx.count("voxels", int(len(scene.points)))
         ctx.count("plane_found", scene.plane is not None)
         ctx.count("plane_voxels", int(scene.on_plane.sum()))
+        # what the frame hints read (planning.response): the cloud's z, the plane's pose
+        ctx.count("camera_pose", pose is not None)
+        ctx.count("behind_camera", round(float(np.mean(scene.raw_points[:, 2] <= 0)), 3))
+        if scene.plane is not None:
+            ctx.count("plane_distance_m", round(abs(float(scene.plane[3])), 4))
+            if scene.up is not None:
+                up = np.asarray(scene.up, np.float64) / np.linalg.norm(scene.up)
+                ctx.count("plane_up", round(float(np.dot(scene.plane[:3], up)), 3))
         check_units(ctx)
