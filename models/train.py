@@ -18,11 +18,13 @@ import shlex
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import torch
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from multigrasp.errors import MultigraspError
 from multigrasp.models.decision import masked_bce, model_class, save_checkpoint
@@ -41,45 +43,55 @@ class TrainingDataError(MultigraspError):
     status = 422
 
 
-@dataclass
-class TrainConfig:
-    """Hyper-parameters of one fit (defaults: the paper's).
+class TrainConfig(BaseModel):
+    """Hyper-parameters of one fit (defaults: the paper's), declared once: the
+    ``multigrasp train`` flags and their help are derived from these fields
+    (``multigrasp.cli_options``).
 
-    Attributes:
-        epochs: passes over the training set.
-        batch_size: trials per step (Z in the paper).
-        lr: initial Adam learning rate.
-        milestones: epochs after which the learning rate is multiplied by ``gamma``.
-        gamma: step decay factor.
-        hidden: width of the decision model's hidden layers.
-        weight_decay: Adam's L2 penalty (0 in the paper).
-        angle_shared: one set of decision-model weights for every angle (the representation
-            is circular; see ``models.decision``); representation input only.
-        input: ``"representation"`` (the paper's model), ``"points"`` (the ablation: a small
-            PointNet over the seed's raw neighbourhood in front of the same decision model) or
-            ``"both"`` (the representation and that embedding side by side).
-        rotate: augmentation: each step turns every trial of the batch about its approach
-            axis by k angle steps, k uniform in [-rotate, rotate] (0 where the tried angle
-            would leave [0, A)), and the tried angle moves with it
-            (:func:`~multigrasp.models.features.rotated_inputs`). 0: off. Small turns only:
-            gravity and the camera's view are not turned with the points, and on the
-            simulator's trials ±4 steps (±60°) raised the held-out AUC most.
-        seed: seeds init, split, subset and shuffles.
-        progress: show a tqdm bar with the running loss.
+    ``rotate`` augments: each step turns every trial of the batch about its approach axis by
+    k angle steps, k uniform in [-rotate, rotate] (0 where the tried angle would leave
+    [0, A)), and the tried angle moves with it (:func:`~multigrasp.models.features.
+    rotated_inputs`). Small turns only: gravity and the camera's view are not turned with the
+    points, and on the simulator's trials ±4 steps (±60°) raised the held-out AUC most.
     """
 
-    epochs: int = 20
-    batch_size: int = 128
-    lr: float = 1e-3
-    milestones: tuple[int, ...] = (12, 16)
-    gamma: float = 0.1
-    hidden: int = 256
-    weight_decay: float = 0.0
-    input: str = "representation"
-    angle_shared: bool = False
-    rotate: int = 0
-    seed: int = 0
-    progress: bool = True
+    model_config = ConfigDict(extra="forbid", frozen=False)
+
+    epochs: int = Field(20, ge=1, description="passes over the training set")
+    batch_size: int = Field(128, ge=1, description="trials per step (Z in the paper)")
+    lr: float = Field(1e-3, gt=0, description="initial Adam learning rate")
+    milestones: tuple[int, ...] = Field(
+        (12, 16), description="epochs after which the learning rate is multiplied by gamma"
+    )
+    gamma: float = Field(0.1, gt=0, le=1, description="step decay factor of the learning rate")
+    hidden: int = Field(256, ge=1, description="hidden layer width")
+    weight_decay: float = Field(0.0, ge=0, description="Adam L2 penalty (0 in the paper)")
+    input: Literal["representation", "points", "both"] = Field(
+        "representation",
+        description="what the model reads: the representation (the paper's), raw "
+        "neighbourhoods (the ablation: a small PointNet in front of the same model), or both "
+        "side by side",
+    )
+    angle_shared: bool = Field(
+        False,
+        description="one set of weights for every angle (the representation is circular); "
+        "representation input only",
+    )
+    rotate: int = Field(
+        0, ge=0, description="augment: turn each trial about its approach axis by up to K "
+        "angle steps (0: off)"
+    )
+    seed: int = Field(0, description="seeds the split, the subset, the init and the order")
+    progress: bool = Field(True, description="show a progress bar with the running loss")
+
+    @model_validator(mode="after")
+    def _angle_shared_needs_representation(self) -> TrainConfig:
+        if self.angle_shared and self.input != "representation":
+            raise ValueError(
+                "angle_shared needs input 'representation' (--angle-shared needs --input "
+                "representation)"
+            )
+        return self
 
 
 @dataclass
@@ -434,7 +446,7 @@ def train(
         },
         "metrics": metrics,
         "training": {
-            **{k: v for k, v in asdict(cfg).items() if k != "progress"},
+            **{k: v for k, v in cfg.model_dump().items() if k != "progress"},
             "milestones": list(cfg.milestones),
             "optimizer": "adam",
             "loss": "masked_bce",

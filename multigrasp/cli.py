@@ -42,34 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     plan = sub.add_parser("plan", help="plan grasps on one point cloud file")
     plan.add_argument("cloud", help="point cloud: .ply, .pcd or .npy (N×3, metres, camera frame)")
-    plan.add_argument("--hand", default="inspire", help="hand profile name or YAML path")
-    plan.add_argument("--top-k", type=int, default=10)
-    plan.add_argument("--max-candidates", type=int, default=500)
-    plan.add_argument("--mode", choices=["exploit", "explore"], default="exploit")
-    plan.add_argument("--augment", type=int, default=0)
-    plan.add_argument("--grasp-types", nargs="+", default=None, help="restrict to these types")
-    plan.add_argument("--seed", type=int, default=None)
-    plan.add_argument("--no-collision", action="store_true", help="skip collision checking")
-    plan.add_argument(
-        "--min-score",
-        type=float,
-        default=None,
-        help="lowest score returned (default 0.5 with a decision model; 0: no cut)",
-    )
-    plan.add_argument(
-        "--camera-pose",
-        type=_pose_arg,
-        default=None,
-        help="4×4 camera→world: .npy/.json file or 16 numbers row-major",
-    )
-    plan.add_argument(
-        "--workspace",
-        type=_workspace_arg,
-        default=None,
-        help="xmin,ymin,zmin,xmax,ymax,zmax (m; world frame with --camera-pose)",
-    )
+    _add_plan_flags(plan)
     plan.add_argument("--json", action="store_true", help="print the API response body")
-    plan.add_argument("--geometry", action="store_true", help="include posed collision geometry")
     plan.set_defaults(func=_cmd_plan)
     _add_service_commands(sub)
     _add_sim_commands(sub)
@@ -299,40 +273,12 @@ def _add_training_commands(sub) -> None:
         "--trials", required=True, nargs="+", help="the trial store(s) (SQLite; several pool)"
     )
     train.add_argument("--hand", default="inspire", help="shipped hand profile name")
-    train.add_argument("--epochs", type=int, default=20)
-    train.add_argument("--batch", type=int, default=128, help="trials per step")
-    train.add_argument("--lr", type=float, default=1e-3, help="initial Adam learning rate")
-    train.add_argument("--hidden", type=int, default=256, help="hidden layer width")
-    train.add_argument(
-        "--milestones", type=int, nargs="*", default=[12, 16], help="epochs of ×0.1 lr decay"
-    )
-    train.add_argument("--weight-decay", type=float, default=0.0, help="Adam L2 penalty")
-    train.add_argument(
-        "--input",
-        choices=["representation", "points", "both"],
-        default="representation",
-        help="what the model reads: the representation, raw neighbourhoods (the ablation), "
-        "or both side by side",
-    )
-    train.add_argument(
-        "--angle-shared",
-        action="store_true",
-        help="one set of weights for every angle (the representation is circular)",
-    )
-    train.add_argument(
-        "--rotate",
-        type=int,
-        default=0,
-        metavar="K",
-        help="augment: turn each trial about its approach axis by up to K angle steps",
-    )
+    _add_train_flags(train)
     train.add_argument("--limit", type=int, default=None, help="train on N random trials")
-    train.add_argument("--seed", type=int, default=0, help="seeds split, subset, init, order")
     train.add_argument(
         "--holdout", type=int, default=None, help="held-out trials (500, or 10%% below 1000)"
     )
     train.add_argument("--out", required=True, help="checkpoint directory to write")
-    train.add_argument("--no-progress", action="store_true", help="no progress bar")
     train.set_defaults(func=_cmd_train)
 
     ev = sub.add_parser("evaluate", help="held-out metrics of a decision-model checkpoint")
@@ -357,36 +303,32 @@ def _add_training_commands(sub) -> None:
     lc.set_defaults(func=_cmd_learning_curve)
 
 
+def _add_train_flags(train) -> None:
+    """The fit's flags, derived from ``models.train.TrainConfig`` (``--seed`` also seeds the
+    split and the subset; ``--batch`` is batch_size)."""
+    from multigrasp.cli_options import add_model_flags
+    from multigrasp.models.train import TrainConfig
+
+    train.set_defaults(train_fields=add_model_flags(
+        train, TrainConfig, names={"batch_size": "--batch"}, metavars={"rotate": "K"},
+    ))  # fmt: skip
+
+
 def _cmd_train(args) -> int:
+    from pydantic import ValidationError
+
+    from multigrasp.cli_options import model_kwargs
     from multigrasp.models.evaluate import format_metrics
     from multigrasp.models.train import TrainConfig, train
 
-    cfg = TrainConfig(
-        epochs=args.epochs,
-        batch_size=args.batch,
-        lr=args.lr,
-        milestones=tuple(args.milestones),
-        hidden=args.hidden,
-        weight_decay=args.weight_decay,
-        input=args.input,
-        angle_shared=args.angle_shared,
-        rotate=args.rotate,
-        seed=args.seed,
-        progress=not args.no_progress,
-    )
-    if min(cfg.epochs, cfg.batch_size, cfg.hidden) < 1 or not cfg.lr > 0:
-        print(
-            "multigrasp: error: --epochs, --batch, --hidden and --lr must be > 0", file=sys.stderr
-        )
-        return 2
-    if cfg.weight_decay < 0:
-        print("multigrasp: error: --weight-decay must be >= 0", file=sys.stderr)
-        return 2
-    if cfg.rotate < 0:
-        print("multigrasp: error: --rotate must be >= 0 angle steps", file=sys.stderr)
-        return 2
-    if cfg.angle_shared and cfg.input != "representation":
-        print("multigrasp: error: --angle-shared needs --input representation", file=sys.stderr)
+    try:
+        cfg = TrainConfig(**model_kwargs(args, args.train_fields))
+    except ValidationError as exc:
+        for err in exc.errors():
+            field = "--" + "-".join(str(p) for p in err["loc"]).replace("_", "-")
+            where = f"{field}: " if err["loc"] else ""
+            print(f"multigrasp: error: {where}{err['msg'].removeprefix('Value error, ')}",
+                  file=sys.stderr)  # fmt: skip
         return 2
     stores = args.trials[0] if len(args.trials) == 1 else args.trials
     report = train(stores, args.hand, cfg, args.out, holdout=args.holdout, limit=args.limit)
@@ -441,30 +383,38 @@ def _hand_spec(text: str):
     return str(p) if p.suffix in (".yaml", ".yml") else text
 
 
+def _add_plan_flags(plan) -> None:
+    """The plan options' flags, derived from ``planning.options.PlanOptions`` (its request
+    fields; today's names ``--no-collision`` and ``--geometry`` stay as aliases)."""
+    from multigrasp.cli_options import add_model_flags
+    from multigrasp.planning.options import LIBRARY_ONLY, PlanOptions
+
+    plan.set_defaults(plan_fields=add_model_flags(
+        plan, PlanOptions, exclude=LIBRARY_ONLY,
+        parsers={"hand": _hand_spec, "camera_pose": _pose_arg, "workspace": _workspace_arg},
+        helps={
+            "hand": "hand profile name or YAML path",
+            "camera_pose": "4×4 camera→world: .npy/.json file or 16 numbers row-major",
+            "workspace": "xmin,ymin,zmin,xmax,ymax,zmax (m; world frame with --camera-pose)",
+        },
+        aliases={
+            "collision_check": [("--no-collision", {"action": "store_false",
+                                                    "help": "skip collision checking"})],
+            "include_geometry": [("--geometry", {"action": "store_true",
+                                                 "help": "include posed collision geometry"})],
+        },
+    ))  # fmt: skip
+
+
 def _cmd_plan(args) -> int:
+    from multigrasp.cli_options import model_kwargs
     from multigrasp.planning.cloud_io import load_cloud
-    from multigrasp.planning.planner import Planner
+    from multigrasp.planning.pipeline import Planner
     from multigrasp.planning.response import plan_response
 
     points, colors = load_cloud(args.cloud)
-    planner = Planner()
-    result = planner.plan(
-        points,
-        colors=colors,
-        hand=_hand_spec(args.hand),
-        top_k=args.top_k,
-        max_candidates=args.max_candidates,
-        mode=args.mode,
-        augment=args.augment,
-        grasp_types=args.grasp_types,
-        seed=args.seed,
-        collision_check=not args.no_collision,
-        camera_pose=args.camera_pose,
-        workspace=args.workspace,
-        include_geometry=args.geometry,
-        min_score=args.min_score,
-    )
-    body = plan_response(result, include_geometry=args.geometry)
+    result = Planner().plan(points, colors=colors, **model_kwargs(args, args.plan_fields))
+    body = plan_response(result, include_geometry=result.options.include_geometry)
     if args.json:
         json.dump(body, sys.stdout)
         sys.stdout.write("\n")
@@ -481,8 +431,8 @@ def _table(body: dict) -> str:
             f"{g['rank']:>4}  {g['grasp_type']:<16} {g['score']:6.3f} {g['width']:7.4f}  "
             f"[{x:+.3f} {y:+.3f} {z:+.3f}]"
         )
-    if not body["grasps"]:
-        lines.append("  (no collision-free grasp scoring at least --min-score found)")
+    for d in body.get("diagnostics", []):
+        lines.append(f"  {d['message']}")
     t = body["timing_ms"]
     stages = " ".join(f"{k} {v:.0f}" for k, v in t.items() if k != "total")
     lines.append(

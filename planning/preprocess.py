@@ -15,7 +15,12 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from multigrasp.errors import EmptyWorkspaceError, InvalidCloudError, InvalidParameterError
+from multigrasp.errors import (
+    CloudUnitsError,
+    EmptyWorkspaceError,
+    InvalidCloudError,
+    InvalidParameterError,
+)
 
 #: Fewer points than this cannot hold a graspable object plus its support.
 MIN_POINTS = 10
@@ -123,7 +128,7 @@ def validate_cloud(points) -> np.ndarray:
             f"(first at row {int(np.argmax(bad))}); drop invalid depth pixels before sending"
         )
     if np.abs(arr).max() > 100.0:
-        raise InvalidCloudError("cloud coordinates exceed 100 m: points must be in metres")
+        raise CloudUnitsError("cloud coordinates exceed 100 m: points must be in metres")
     # Depth cameras (RealSense, Azure Kinect) encode "no return" as depth 0, i.e. the point
     # (0, 0, 0) in the camera frame: never a real surface, so such rows are dropped.
     no_return = ~arr.any(axis=1)
