@@ -423,7 +423,7 @@ BAD = [
         "/v1/grasps",
         ("json", {"cloud": {"points": [[100.0 * i, 0, 500] for i in range(20)]}}),
         422,
-        "invalid_cloud",
+        "cloud_units",
     ),
     (
         "too-many-points",

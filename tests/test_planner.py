@@ -443,7 +443,7 @@ def test_cli_json_and_table(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "rank" in out and "ms" in out
     assert cli_main(["plan", str(path), "--min-score", "1.0"]) == 0
-    assert "no collision-free grasp" in capsys.readouterr().out
+    assert "the confidence cut (min_score 1.0) refused every cell" in capsys.readouterr().out
     assert cli_main(["plan", str(tmp_path / "missing.npy")]) == 2
 
 
