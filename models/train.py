@@ -78,8 +78,10 @@ class TrainConfig(BaseModel):
         "representation input only",
     )
     rotate: int = Field(
-        0, ge=0, description="augment: turn each trial about its approach axis by up to K "
-        "angle steps (0: off)"
+        0,
+        ge=0,
+        description="augment: turn each trial about its approach axis by up to K "
+        "angle steps (0: off)",
     )
     seed: int = Field(0, description="seeds the split, the subset, the init and the order")
     progress: bool = Field(True, description="show a progress bar with the running loss")
