@@ -95,9 +95,10 @@ class RequestBuilder:
     ) -> RequestSpec:
         """``POST /v1/grasps``: points (N,3) m, colors (N,3) in [0,1]; options as the API's
         (max_candidates, collision_check, grasp_types, mode, augment, include_geometry, seed,
-        camera_pose (4,4), workspace {"min", "max"} or a (min, max) pair, num_seeds,
-        approach_distance, min_antipodal, centroid_scale, antipodal_scale, min_score); None
-        means the server's default."""
+        camera_pose (4,4), workspace {"min", "max"} or a (min, max) pair, frame ("camera" or
+        "world", which needs camera_pose), num_seeds, approach_distance, min_antipodal,
+        centroid_scale, antipodal_scale, min_score, thumb_side, unseen_check, contact_check,
+        second_pass); None means the server's default."""
         cloud: dict[str, Any] = {"points_b64": encode_points(points)}
         if colors is not None:
             cloud["colors_b64"] = encode_points(colors, "colors")
