@@ -169,8 +169,8 @@ class GraspOut(BaseModel):
         "(GraspNet convention)"
     )
     hand_pose: Pose = Field(
-        description="the wrist/flange frame of the hand profile (its `wrist` frame, where the "
-        "hand mounts on the arm) at the grasp"
+        description="the hand profile's wrist/flange frame at the grasp: origin at the arm "
+        "flange face, +z toward the fingertips, +x the palm normal, +y the thumb's side"
     )
     pregrasp_hand_pose: Pose = Field(
         description="the same wrist/flange frame approach_distance back along the approach"
