@@ -25,7 +25,7 @@ MAX_SPACING = 0.05
 #: Extent (m) above which an empty answer hints at the unit or a missing workspace.
 HINT_EXTENT = 3.0
 #: Voxel points sampled for the spacing.
-SAMPLE = 2000
+SAMPLE = 500
 
 
 def extent_and_spacing(points: np.ndarray, tree) -> tuple[float, float]:
@@ -33,7 +33,10 @@ def extent_and_spacing(points: np.ndarray, tree) -> tuple[float, float]:
     ``tree`` a cKDTree over them; the spacing from an evenly strided sample."""
     if len(points) < 2:
         return 0.0, 0.0
-    extent = float(np.max(points.max(axis=0) - points.min(axis=0)))
+    lo, hi = getattr(tree, "mins", None), getattr(tree, "maxes", None)  # cKDTree keeps them
+    if lo is None or hi is None:
+        lo, hi = points.min(axis=0), points.max(axis=0)
+    extent = float(np.max(np.asarray(hi) - np.asarray(lo)))
     sample = points[:: max(1, len(points) // SAMPLE)]
     d, _ = tree.query(sample, k=2)
     return extent, float(np.median(d[:, 1]))

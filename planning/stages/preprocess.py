@@ -29,7 +29,9 @@ class Preprocess:
         ctx.count("plane_voxels", int(scene.on_plane.sum()))
         # what the frame hints read (planning.response): the cloud's z, the plane's pose
         ctx.count("camera_pose", pose is not None)
-        ctx.count("behind_camera", round(float(np.mean(scene.raw_points[:, 2] <= 0)), 3))
+        if pose is None:  # a world-frame cloud sent as a camera-frame one lies at z <= 0
+            behind = np.count_nonzero(scene.points[:, 2] <= 0) / max(len(scene.points), 1)
+            ctx.count("behind_camera", round(float(behind), 3))
         if scene.plane is not None:
             ctx.count("plane_distance_m", round(abs(float(scene.plane[3])), 4))
             if scene.up is not None:
