@@ -1,0 +1,381 @@
+"""The pick cycle (DESIGN §10): capture → plan → reachable grasp → pre-shape → pre-grasp →
+approach → close → judge → lift → place → ``record_trial``.
+
+One ``GraspExecutor`` drives any ``Cell`` — real devices or the simulated twins — through the
+HTTP service with the SDK. Frames: the camera's points go to the service with the cell's
+camera → base pose, so the plan's poses are converted to the base frame with that pose; every
+target is a TCP (hand wrist frame) pose in the base frame, and the flange → hand transform
+lives on the arm (its TCP), never here.
+
+Safety, in order, before anything moves: the TCP of every target (pre-grasp, grasp, lift) in
+the workspace box; the posed hand's collision spheres (pre-shape at the pre-grasp and the grasp,
+the closed posture at the lift) in the box and ``clearance`` above the table; inverse
+kinematics of the arm model within its joint limits (``kinematics``). Grasps failing any check
+are skipped for the next-ranked one. Every step has a timeout (on the cell's clock); any
+exception stops the arm and opens the hand before it propagates. ``dry_run`` prints each motion
+and sends none; ``confirm`` (a callable) is asked once before the first motion.
+
+Judging from the hand's feedback: a finger that was told to close and stopped short of its
+target, by the force limit (STATUS 3) or with a real force, is on the object; the grasp holds
+when at least two closing actuators are (one when only one closes). Closed on air, every
+finger reaches its target.
+"""
+
+from __future__ import annotations
+
+import time
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .base import STATUS_FORCE_STOP, STATUS_STOPPED, actuator_vector
+from .cell import Cell
+from .errors import (
+    MotionTimeoutError,
+    RobotError,
+    SafetyStopError,
+    UnreachableError,
+    WorkspaceError,
+)
+
+__all__ = ["GraspExecutor", "PickResult", "judge_grasp"]
+
+OPEN = [1000] * 6
+_CLOSING_UNITS = 50  # an actuator whose grasp target is this far below its pre-shape closes
+_SHORT_UNITS = 30  # ... and is on the object when it stopped this far short of its target
+
+
+def judge_grasp(
+    status: np.ndarray,
+    actuators: np.ndarray,
+    target: np.ndarray,
+    preshape: np.ndarray,
+    forces: np.ndarray,
+    force_limit: float,
+) -> bool:
+    """True when the hand holds something (see the module docstring); all (6,) device units."""
+    status, actuators, target = (np.asarray(x) for x in (status, actuators, target))
+    preshape, forces = np.asarray(preshape), np.asarray(forces)
+    closing = (preshape - target) > _CLOSING_UNITS
+    if not closing.any():
+        closing = np.ones(6, bool)
+    short = (actuators - target) > _SHORT_UNITS
+    on_object = closing & ((status == STATUS_FORCE_STOP) | (short & (forces >= 0.3 * force_limit)))
+    return int(on_object.sum()) >= min(2, int(closing.sum()))
+
+
+@dataclass
+class PickResult:
+    """One attempt.
+
+    Attributes:
+        executed: a grasp was chosen and motion began (False: no grasp, none reachable,
+            dry run).
+        success: the label recorded (the simulator's truth when it has one, else ``judged``).
+        judged: the hand-feedback verdict after the lift (None if it never got there).
+        reason: ``ok``, ``empty`` (closed on air), ``dropped`` (lost in the lift or place),
+            ``no_grasp``, ``unreachable``, ``outside_workspace``, ``timeout``, ``safety_stop``,
+            ``robot_error``, ``dry_run``.
+        grasp: the SDK ``Grasp`` executed (or planned, in a dry run); rank its rank in the plan.
+        skipped: {reason: count} of better-ranked grasps that failed a check.
+        trial_id: the stored trial's id ("" if none).
+        truth: what the ``truth`` hook reported per step (simulator only).
+        steps: [(step, seconds on the cell's clock)]; motions: [(step, (4, 4) target)].
+        plan_ms: planning round trip (wall clock); error: the exception text.
+    """
+
+    executed: bool
+    success: bool
+    reason: str
+    judged: bool | None = None
+    grasp: Any = None
+    rank: int = -1
+    skipped: dict = field(default_factory=dict)
+    trial_id: str = ""
+    truth: dict = field(default_factory=dict)
+    steps: list = field(default_factory=list)
+    motions: list = field(default_factory=list)
+    plan_ms: float = 0.0
+    error: str = ""
+
+
+class _Aborted(RobotError):
+    """The operator declined the first motion."""
+
+
+class GraspExecutor:
+    """Runs pick cycles on ``cell`` with grasps from ``client`` (a ``GraspClient``).
+
+    Args:
+        cell: the opened cell (``connect_cell``).
+        client: the service's SDK client.
+        source: ``real`` or ``sim`` (the trial store's source).
+        dry_run: print every motion, send none, record nothing.
+        confirm: asked with a description before the first motion; False aborts. None: no
+            question (the cell file's ``safety.confirm`` and ``--yes`` decide who passes one).
+        truth: simulator hook ``truth(step) -> value`` at ``lifted`` and ``placed``; its
+            ``placed`` value (bool) becomes the label.
+        top_k, plan_options: what ``client.plan`` gets (num_seeds, seed, min_score, mode…).
+        log: where progress lines go.
+    """
+
+    def __init__(
+        self,
+        cell: Cell,
+        client: Any,
+        *,
+        source: str = "real",
+        dry_run: bool = False,
+        confirm: Callable[[str], bool] | None = None,
+        truth: Callable[[str], Any] | None = None,
+        top_k: int = 5,
+        plan_options: dict | None = None,
+        run_id: str | None = None,
+        log: Callable[[str], None] | None = None,
+    ):
+        from multigrasp.hands.hand import get_hand
+
+        from .kinematics import ArmKinematics
+
+        self.cell, self.client, self.config = cell, client, cell.config
+        self.source, self.dry_run = source, dry_run
+        self.confirm, self.truth = confirm, truth
+        self.top_k, self.plan_options = int(top_k), dict(plan_options or {})
+        self.run_id = run_id or uuid.uuid4().hex[:8]
+        self.log = log or (lambda s: None)
+        self.hand_model = get_hand(self.config.hand.profile)
+        self.kinematics = ArmKinematics(self.config.arm.kinematics, tcp=self.config.flange_to_hand())
+        self.workspace = self.config.workspace()
+        self._q_home: np.ndarray | None = None
+        self._confirmed = confirm is None
+        self.attempts = 0
+
+    # ------------------------------------------------------------------ helpers
+    def _step(self, res: PickResult, name: str) -> None:
+        res.steps.append((name, float(self.cell.clock())))
+
+    def _move(self, res: PickResult, name: str, T: np.ndarray, speed: float) -> None:
+        a = self.config.arm
+        res.motions.append((name, np.asarray(T).copy()))
+        if self.dry_run:
+            self.log(f"[dry-run] {name}: move_linear to {np.round(T[:3, 3], 4).tolist()} m at "
+                     f"{speed} m/s")  # fmt: skip
+            return
+        self._step(res, name)
+        self.cell.arm.move_linear(T, speed, a.acceleration, timeout=self.config.safety.step_timeout)
+
+    def _hand(self, res: PickResult, name: str, fn: str, values) -> None:
+        if self.dry_run:
+            self.log(f"[dry-run] hand {fn}({list(map(int, values))})")
+            return
+        getattr(self.cell.hand, fn)(list(map(int, values)))
+
+    def _wait_hand(self, timeout: float) -> None:
+        t0 = self.cell.clock()
+        while True:
+            self.cell.sleep(0.02)
+            if np.all(np.isin(self.cell.hand.status(), list(STATUS_STOPPED))):
+                return
+            if self.cell.clock() - t0 > timeout:
+                return  # a finger still creeping after the timeout is judged as it stands
+
+    def _joints(self, posture: Any) -> np.ndarray:
+        h = self.hand_model
+        return np.array([posture.joints[n] for n in h.joint_names], np.float64)
+
+    def _check_hand(self, T: np.ndarray, q: np.ndarray, what: str) -> None:
+        c, r = self.hand_model.sphere_cover(q[None])
+        pts = np.asarray(c[0], np.float64) @ T[:3, :3].T + T[:3, 3]
+        self.workspace.check_points(pts, np.asarray(r, np.float64), what)
+
+    def _targets(self, grasp: Any, cam: np.ndarray) -> dict[str, np.ndarray]:
+        H = cam @ grasp.hand_pose.matrix()
+        P = cam @ grasp.pregrasp_hand_pose.matrix()
+        L = H.copy()
+        L[2, 3] += self.config.safety.lift_height
+        return {"pregrasp": P, "grasp": H, "lift": L}
+
+    def check_grasp(self, grasp: Any, cam: np.ndarray) -> dict[str, np.ndarray]:
+        """Targets of ``grasp`` (base frame) after every safety and reach check; raises
+        WorkspaceError or UnreachableError naming the first one that fails."""
+        t = self._targets(grasp, cam)
+        pre = self._joints(grasp.posture.preshape)
+        closed = self._joints(grasp.posture.grasp)
+        for name, T in t.items():
+            self.workspace.check(T, name)
+        self._check_hand(t["pregrasp"], pre, "pre-grasp")
+        self._check_hand(t["grasp"], pre, "grasp")
+        self._check_hand(t["lift"], closed, "lift")
+        q = self._q_home
+        for name in ("pregrasp", "grasp", "lift"):
+            q = self.kinematics.inverse(t[name], q)
+        return t
+
+    def home_joints(self) -> np.ndarray:
+        if self._q_home is None:
+            self._q_home = self.kinematics.inverse(self.config.arm.home.matrix4())
+        return self._q_home
+
+    # ------------------------------------------------------------------ the cycle
+    def pick(self, label: str | None = None) -> PickResult:
+        """One attempt; returns its ``PickResult`` (after recording the trial). Safety stops
+        and operator aborts propagate after the arm stopped and the hand opened."""
+        cfg, cell = self.config, self.cell
+        self.attempts += 1
+        self.home_joints()
+        t_plan = time.perf_counter()
+        frame = cell.camera.capture()
+        flange = cell.arm.flange_pose() if cfg.camera.mount == "wrist" else None
+        cam = cfg.camera_pose(flange)
+        gs = self.client.plan(frame.points, hand=cfg.hand.profile, top_k=self.top_k,
+                              camera_pose=cam, **self.plan_options)  # fmt: skip
+        plan_ms = (time.perf_counter() - t_plan) * 1000.0
+        if len(gs) == 0:
+            return PickResult(False, False, "no_grasp", plan_ms=plan_ms)
+        skipped: dict[str, int] = {}
+        chosen = None
+        for rank, g in enumerate(gs):
+            try:
+                targets = self.check_grasp(g, cam)
+            except WorkspaceError:
+                skipped["outside_workspace"] = skipped.get("outside_workspace", 0) + 1
+                continue
+            except UnreachableError:
+                skipped["unreachable"] = skipped.get("unreachable", 0) + 1
+                continue
+            chosen = (rank, g, targets)
+            break
+        if chosen is None:
+            reason = "unreachable" if skipped.get("unreachable") else "outside_workspace"
+            self.log(f"no grasp passes the checks ({skipped})")
+            return PickResult(False, False, reason, skipped=skipped, plan_ms=plan_ms)
+        rank, g, targets = chosen
+        res = PickResult(not self.dry_run, False, "dry_run" if self.dry_run else "ok", grasp=g,
+                         rank=rank, skipped=skipped, plan_ms=plan_ms)  # fmt: skip
+        self.last = res  # what a caller catching a safety stop inspects
+        if not self._confirmed and not self.dry_run:
+            text = (f"first motion: pre-grasp at {np.round(targets['pregrasp'][:3, 3], 3).tolist()}"
+                    f" m (base), {g.grasp_type} grasp")  # fmt: skip
+            if not self.confirm(text):
+                raise _Aborted("the operator declined the first motion; nothing moved")
+            self._confirmed = True
+        try:
+            self._execute(res, g, targets)
+        except (SafetyStopError, _Aborted) as exc:
+            self._recover(res, exc, "safety_stop")
+            self._record(res, label)
+            raise
+        except MotionTimeoutError as exc:
+            self._recover(res, exc, "timeout")
+        except RobotError as exc:
+            self._recover(res, exc, "robot_error")
+        except BaseException as exc:  # KeyboardInterrupt, a bug: stop first, then propagate
+            self._recover(res, exc, "robot_error")
+            self._record(res, label)
+            raise
+        self._record(res, label)
+        return res
+
+    def _execute(self, res: PickResult, g: Any, t: dict[str, np.ndarray]) -> None:
+        cfg = self.config
+        a, s, h = cfg.arm, cfg.safety, cfg.hand
+        pre = actuator_vector(g.posture.preshape)
+        closed = actuator_vector(g.posture.grasp)
+        self._hand(res, "preshape", "set_forces", [1000] * 6)
+        self._hand(res, "preshape", "set_speeds", [1000] * 6)
+        self._hand(res, "preshape", "set_actuators", pre)
+        if not self.dry_run:
+            self._step(res, "preshape")
+            self._wait_hand(s.close_timeout)
+        self._move(res, "pregrasp", t["pregrasp"], a.speed)
+        self._move(res, "approach", t["grasp"], a.approach_speed)
+        # Close: every actuator arrives together, the slowest at close_speed, so no finger
+        # pushes a light object away before the thumb meets it.
+        self._hand(res, "close", "set_forces", [h.force_limit] * 6)
+        self._hand(res, "close", "set_speeds", self._close_speeds(pre, closed))
+        self._hand(res, "close", "set_actuators", closed)
+        if self.dry_run:
+            self._move(res, "lift", t["lift"], a.lift_speed)
+            self._move(res, "place", a.drop.matrix4(), a.speed)
+            self._hand(res, "release", "set_actuators", OPEN)
+            self._move(res, "home", a.home.matrix4(), a.speed)
+            return
+        self._step(res, "close")
+        self._wait_hand(s.close_timeout)
+        if not self._holding(pre, closed):
+            res.reason, res.judged = "empty", False
+            self._release_and_retreat(res, t)
+            return
+        self._move(res, "lift", t["lift"], a.lift_speed)
+        res.judged = self._holding(pre, closed)
+        if self.truth is not None:
+            res.truth["lifted"] = self.truth("lifted")
+        self._move(res, "place", a.drop.matrix4(), a.speed)
+        held_at_drop = self._holding(pre, closed)
+        self._hand(res, "release", "set_speeds", [1000] * 6)
+        self._hand(res, "release", "set_actuators", OPEN)
+        self._step(res, "release")
+        self._wait_hand(s.close_timeout)
+        self.cell.sleep(0.3)  # the object falls clear before the next view
+        if self.truth is not None:
+            res.truth["placed"] = self.truth("placed")
+        res.judged = bool(res.judged and held_at_drop)
+        res.success = bool(res.truth["placed"]) if "placed" in res.truth else res.judged
+        res.reason = "ok" if res.success else "dropped"
+        self._move(res, "home", a.home.matrix4(), a.speed)
+
+    def _close_speeds(self, pre: np.ndarray, closed: np.ndarray) -> list[int]:
+        h = self.hand_model
+        q0 = h.actuators_to_joints(pre[None].astype(float))[0][h.chain.act_joint]
+        q1 = h.actuators_to_joints(closed[None].astype(float))[0][h.chain.act_joint]
+        vmax = np.array([act.max_speed for act in h.profile.actuators])
+        t = np.abs(q1 - q0) / vmax  # s each actuator needs at full speed
+        T = max(float(t.max()), 1e-6) * 1000.0 / self.config.hand.close_speed
+        return [int(np.clip(np.ceil(1000.0 * ti / T), 1, 1000)) for ti in t]
+
+    def _holding(self, pre: np.ndarray, closed: np.ndarray) -> bool:
+        hand = self.cell.hand
+        return judge_grasp(hand.status(), hand.actuators(), closed, pre, hand.forces(),
+                           self.config.hand.force_limit)  # fmt: skip
+
+    def _release_and_retreat(self, res: PickResult, t: dict[str, np.ndarray]) -> None:
+        a = self.config.arm
+        self.cell.hand.set_actuators(OPEN)
+        self._wait_hand(self.config.safety.close_timeout)
+        self._move(res, "retreat", t["pregrasp"], a.approach_speed)
+        self._move(res, "home", a.home.matrix4(), a.speed)
+
+    def _recover(self, res: PickResult, exc: BaseException, reason: str) -> None:
+        """Stop the arm and open the hand, whatever failed (each guarded on its own)."""
+        res.reason, res.success, res.error = reason, False, str(exc)
+        self.log(f"{reason}: {exc}; stopping the arm and opening the hand")
+        try:
+            self.cell.arm.stop()
+        except Exception as e2:  # report, keep going: opening the hand still matters
+            self.log(f"arm stop failed: {e2}")
+        try:
+            self.cell.hand.set_actuators(OPEN)
+        except Exception as e2:
+            self.log(f"hand open failed: {e2}")
+
+    def _record(self, res: PickResult, label: str | None) -> None:
+        if self.dry_run or not res.executed or res.grasp is None:
+            return
+        tid = f"{self.config.name}-{self.run_id}-{label or self.attempts}"
+        meta = {
+            "cell": self.config.name,
+            "reason": res.reason,
+            "judged": res.judged,
+            "rank": res.rank,
+            "grasp_type": res.grasp.grasp_type,
+            "error": res.error[:300],
+        }
+        if res.truth:
+            meta["truth"] = {k: (v if isinstance(v, bool | int | float | str) else str(v))
+                             for k, v in res.truth.items()}  # fmt: skip
+        receipt = self.client.record_trial(res.grasp, res.success, source=self.source,
+                                           metadata=meta, trial_id=tid)  # fmt: skip
+        res.trial_id = receipt.trial_id
