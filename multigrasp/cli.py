@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from multigrasp.cell_cli import register as register_cell
 from multigrasp.errors import MultigraspError
 
 _OBJECTS_HELP = "'builtin' or a folder of meshes (OBJ, STL, PLY, OFF, GLB, glTF) and URDFs"
@@ -74,6 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_service_commands(sub)
     _add_sim_commands(sub)
     _add_training_commands(sub)
+    register_cell(sub)
     return parser
 
 
@@ -132,7 +134,8 @@ def _add_sim_commands(sub) -> None:
     ben = ssub.add_parser("bench", help="clear N plates with a policy and report success")
     ben.add_argument("--policy", choices=["model", "explore", "two-finger"], default="model")
     ben.add_argument("--objects", default="builtin", help=_OBJECTS_HELP)
-    ben.add_argument("--scenes", type=int, default=10, help="plates to clear")
+    ben.add_argument("--scenes", "--plates", dest="scenes", type=int, default=10,
+                     help="plates to clear")
     ben.add_argument("--seed", type=int, default=0)
     ben.add_argument("--workers", type=int, default=2, help="processes clearing plates")
     ben.add_argument(

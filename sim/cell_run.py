@@ -17,6 +17,7 @@ stop clears itself (an operator's job on a real cell) and counts as a failed att
 from __future__ import annotations
 
 import time
+import uuid
 from typing import Any
 
 import numpy as np
@@ -61,7 +62,7 @@ def run_sim_cell(
 
     ex = GraspExecutor(cell.as_cell(), client, source="sim", truth=truth, top_k=5,
                        plan_options={"num_seeds": 512, **(plan_options or {})},
-                       run_id=f"s{seed}", log=log)  # fmt: skip
+                       run_id=f"s{seed}-{uuid.uuid4().hex[:6]}", log=log)  # fmt: skip
     done: list[Plate] = []
     recorded: list[str] = []
     judged_ok = judged_n = 0

@@ -15,10 +15,10 @@ are skipped for the next-ranked one. Every step has a timeout (on the cell's clo
 exception stops the arm and opens the hand before it propagates. ``dry_run`` prints each motion
 and sends none; ``confirm`` (a callable) is asked once before the first motion.
 
-Judging from the hand's feedback: a finger that was told to close and stopped short of its
-target, by the force limit (STATUS 3) or with a real force, is on the object; the grasp holds
-when at least two closing actuators are (one when only one closes). Closed on air, every
-finger reaches its target.
+Judging from the hand's feedback: a finger that was told to close and stopped by the force
+limit (STATUS 3), or rests with a force of at least a tenth of the limit (FORCE_ACT), is on
+the object; the grasp holds when at least two closing actuators are (one when only one closes).
+Closed on air, every finger reaches its target with no force.
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ __all__ = ["GraspExecutor", "PickResult", "judge_grasp"]
 
 OPEN = [1000] * 6
 _CLOSING_UNITS = 50  # an actuator whose grasp target is this far below its pre-shape closes
-_SHORT_UNITS = 30  # ... and is on the object when it stopped this far short of its target
+_PRESSING = 0.1  # ... and is on the object when its force reads this share of the limit
 
 
 def judge_grasp(
@@ -57,13 +57,15 @@ def judge_grasp(
     force_limit: float,
 ) -> bool:
     """True when the hand holds something (see the module docstring); all (6,) device units."""
-    status, actuators, target = (np.asarray(x) for x in (status, actuators, target))
+    status, target = np.asarray(status), np.asarray(target)
     preshape, forces = np.asarray(preshape), np.asarray(forces)
     closing = (preshape - target) > _CLOSING_UNITS
     if not closing.any():
         closing = np.ones(6, bool)
-    short = (actuators - target) > _SHORT_UNITS
-    on_object = closing & ((status == STATUS_FORCE_STOP) | (short & (forces >= 0.3 * force_limit)))
+    # A free finger at rest reads almost no force; one pressing on the object reads a good part
+    # of the limit even when it got close to its (past-contact) target.
+    pressing = forces >= _PRESSING * max(float(force_limit), 1.0)
+    on_object = closing & ((status == STATUS_FORCE_STOP) | pressing)
     return int(on_object.sum()) >= min(2, int(closing.sum()))
 
 
