@@ -71,10 +71,8 @@ def main() -> None:
         with TrialStore(Path(tmp) / "data" / "trials.sqlite") as store:
             stored = [store.get(t) for t in r["trial_ids"]]
             in_store = sum(t is not None for t in stored)
-            agree = sum(t is not None and t.success == (t.trial_id in set(r["trial_ids"]))
-                        for t in stored)  # fmt: skip
-            labels_ok = sum(s is not None for s in stored)
             successes_stored = sum(t.success for t in stored if t is not None)
+            total = store.count()  # nothing else was stored during the run
     shown = " ".join(c if " " not in c else repr(c) for c in cmd[1:])
     shown = shown.replace(str(out), "out.json").replace("--quiet", "").strip()
     rows = [[r["scenes"], r["objects_total"], r["trials"], r["successes"],
@@ -87,10 +85,25 @@ def main() -> None:
     body = (
         f"`multigrasp {shown}` (issue 17), the service on port {args.port} with a fresh trial "
         f"store; {time.strftime('%Y-%m-%d')}.\n\n"
-        + table(["plates", "objects", "attempts", "successes", "success %", "picked",
-                 "attempts w/o grasp", "attempts in store", "stored successes",
-                 "judge agrees %", "plan ms median", "wall s"], rows)  # fmt: skip
-        + "\n\n" + table(["category (target)", "attempts", "successes", "success %"], cats)
+        + table(
+            [
+                "plates",
+                "objects",
+                "attempts",
+                "successes",
+                "success %",
+                "picked",
+                "attempts w/o grasp",
+                "attempts in store",
+                "stored successes",
+                "judge agrees %",
+                "plan ms median",
+                "wall s",
+            ],
+            rows,
+        )  # fmt: skip
+        + "\n\n"
+        + table(["category (target)", "attempts", "successes", "success %"], cats)
         + f"\n\nOutcomes: {', '.join(f'{k} {v}' for k, v in r['reasons'].items())}. "
         "Held-out plates: the builtin procedural objects of seed "
         f"{args.seed}, a seed used nowhere in development (which used seed 101); no YCB, GSO "
@@ -102,7 +115,11 @@ def main() -> None:
         "landed off the table at the drop (the simulator's truth, the stored label); "
         "'judge agrees' = how often the hand-feedback verdict matched it. Attempts in store: "
         "the summary's trial ids read back from the service's SQLite store "
-        f"({labels_ok} found). Wall time on a 2-core machine shared with other jobs.\n"
+        f"({in_store} found, {total} trials in the store in all; their stored labels sum to "
+        f"{successes_stored} successes). "
+        "Not executed (no collision-free grasp scored above the planner's threshold): "
+        f"{r['no_grasp']} attempts ({r.get('not_executed', {})}). Wall time on a 2-core "
+        "machine shared with other jobs.\n"
     )
     write_section("cell_run", body)
 

@@ -48,6 +48,14 @@ def register(sub) -> None:
         help="JSON list of {flange_pose: 4x4 or [x,y,z,rx,ry,rz], board_pose: 4x4} or "
         "{flange_pose, image: PATH, K: 3x3, dist: [...]}",
     )  # fmt: skip
+    cal.add_argument(
+        "--record",
+        type=int,
+        default=None,
+        metavar="N",
+        help="first record N pairs on the cell (freedrive the arm, Enter at each pose) into "
+        "--pairs and the images beside it",
+    )
     cal.add_argument("--squares", type=int, nargs=2, default=[7, 5], metavar=("COLS", "ROWS"))
     cal.add_argument("--square", type=float, default=0.04, help="square size (m)")
     cal.add_argument("--marker", type=float, default=0.03, help="marker size (m)")
@@ -205,6 +213,42 @@ def _cmd_check(args) -> int:
     return 0 if ok else 1
 
 
+def _record_pairs(cfg, path: Path, n: int) -> None:
+    """Record ``n`` (flange pose, colour image) pairs on the live cell into ``path``."""
+    import cv2
+    import numpy as np
+
+    from multigrasp.client.robots.cell import connect_cell
+
+    if not sys.stdin.isatty():
+        raise ValueError("--record needs a terminal (Enter at each pose)")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cell = connect_cell(cfg)
+    pairs, d2c = [], np.eye(4)
+    try:
+        for i in range(n):
+            input(f"pose {i + 1}/{n}: freedrive the arm so the camera sees the board, Enter ")
+            frame = cell.camera.capture()
+            if frame.color_image is None:
+                raise ValueError("the camera gives no colour image to find the board in")
+            name = f"calib_{i:02d}.png"
+            cv2.imwrite(str(path.parent / name), cv2.cvtColor(frame.color_image,
+                                                              cv2.COLOR_RGB2BGR))  # fmt: skip
+            d2c = frame.depth_to_color
+            pairs.append(
+                {
+                    "flange_pose": cell.arm.flange_pose().tolist(),
+                    "image": name,
+                    "K": frame.color_intrinsics.tolist(),
+                    "dist": None if frame.distortion is None else frame.distortion.tolist(),
+                }
+            )
+    finally:
+        cell.close()
+    path.write_text(json.dumps({"pairs": pairs, "depth_to_color": d2c.tolist()}, indent=1))
+    print(f"recorded {n} pairs into {path}")
+
+
 def _matrix(v):
     import numpy as np
 
@@ -224,7 +268,13 @@ def _cmd_calibrate(args) -> int:
 
     try:
         cfg = _load(args.config)
-        pairs = json.loads(Path(args.pairs).read_text())
+        if args.record:
+            _record_pairs(cfg, Path(args.pairs), args.record)
+        data = json.loads(Path(args.pairs).read_text())
+        # {"pairs": [...], "depth_to_color": 4x4} or a bare list of pairs
+        pairs = data["pairs"] if isinstance(data, dict) else data
+        d2c = np.asarray(data.get("depth_to_color", np.eye(4)), float).reshape(4, 4) if (
+            isinstance(data, dict)) else np.eye(4)  # fmt: skip
         spec = BoardSpec(tuple(args.squares), args.square, args.marker, args.dictionary)
         F, B = [], []
         for i, p in enumerate(pairs):
@@ -239,6 +289,8 @@ def _cmd_calibrate(args) -> int:
                     raise RobotError(f"pair {i}: cannot read image {p['image']}")
                 B.append(detect_board(img, np.asarray(p["K"]), p.get("dist"), spec))
         res = hand_eye(F, B, cfg.camera.mount, args.method)
+        # The board is seen in the colour frame, the points come in the depth frame.
+        res.transform = res.transform @ d2c
     except (OSError, ValueError, KeyError, RobotError) as exc:
         return _err(f"calibration: {exc}")
     key = "camera_to_flange" if res.mount == "wrist" else "camera_to_base"

@@ -233,7 +233,10 @@ class SimArm:
             raise SafetyStopError("simulated arm: emergency stop pressed mid-motion (stopped)")
         W = self.cell.world.wrist_pose()
         lag = float(np.linalg.norm(W[:3, 3] - Tw_target[:3, 3]))
-        if lag > self.protective_lag or _angle(W[:3, :3], Tw_target[:3, :3]) > self.protective_angle:
+        if (
+            lag > self.protective_lag
+            or _angle(W[:3, :3], Tw_target[:3, :3]) > self.protective_angle
+        ):
             self.protective_stopped = True
             self.stop()
             raise SafetyStopError(
@@ -275,9 +278,10 @@ class SimArm:
                 raise MotionTimeoutError(f"simulated arm: move not done after {limit:.1f} s")
         while True:  # the servo settles on the final target
             W = cell.world.wrist_pose()
-            if np.linalg.norm(W[:3, 3] - Tw[:3, 3]) < tolerance and _angle(
-                W[:3, :3], Tw[:3, :3]
-            ) < 0.05:
+            if (
+                np.linalg.norm(W[:3, 3] - Tw[:3, 3]) < tolerance
+                and _angle(W[:3, :3], Tw[:3, :3]) < 0.05
+            ):
                 return
             t += CONTROL_DT
             cell.tick()

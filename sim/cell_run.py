@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import time
 import uuid
+from collections import Counter
 from typing import Any
 
 import numpy as np
@@ -133,7 +134,9 @@ def run_sim_cell(
         recorded=len(recorded),
         trial_ids=recorded,
         judge_agreement=judged_ok / judged_n if judged_n else None,
-        skipped_unreachable=sum(a.reason == "unreachable" for p in done for a in p.attempts),
+        not_executed=dict(
+            sorted(Counter(a.reason for p in done for a in p.attempts if not a.executed).items())
+        ),  # fmt: skip
     )
     return out
 

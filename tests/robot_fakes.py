@@ -409,7 +409,7 @@ class FakeFlexiv:
                 return {JointGroup.ARMS: s}
 
             def SendCartesianMotionForce(self, cmds):  # noqa: N802
-                (group, cmd), = cmds.items()
+                ((group, cmd),) = cmds.items()
                 fake.calls.append(("SendCartesianMotionForce", group, cmd.pose_d,
                                    cmd.max_linear_vel))  # fmt: skip
                 if not fake.stall:

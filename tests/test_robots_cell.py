@@ -61,18 +61,26 @@ def test_hand_eye_recovers_the_camera_within_2mm_half_degree(mount):
     from multigrasp.client.robots.calibration import hand_eye
 
     rng = np.random.default_rng(3)
-    X = _T([0.1, 2.9, 0.2], [0.4, -0.05, 0.62]) if mount == "stand" else _T([0, 0, 1.5],
-                                                                             [0.07, 0, 0.03])
-    board = _T([0.05, -0.1, 0.3], [0, 0.02, 0.08]) if mount == "stand" else _T([3.1, 0, 0],
-                                                                                [0.5, 0, 0])
+    X = (
+        _T([0.1, 2.9, 0.2], [0.4, -0.05, 0.62])
+        if mount == "stand"
+        else _T([0, 0, 1.5], [0.07, 0, 0.03])
+    )
+    board = (
+        _T([0.05, -0.1, 0.3], [0, 0.02, 0.08]) if mount == "stand" else _T([3.1, 0, 0], [0.5, 0, 0])
+    )
     F, B = [], []
     for _ in range(15):
         e = [np.pi + rng.uniform(-0.8, 0.8), rng.uniform(-0.8, 0.8), rng.uniform(-1.5, 1.5)]
-        Fi = _T(R.from_euler("xyz", e).as_rotvec(),
-                [rng.uniform(0.3, 0.55), rng.uniform(-0.2, 0.2), rng.uniform(0.15, 0.35)])
+        Fi = _T(
+            R.from_euler("xyz", e).as_rotvec(),
+            [rng.uniform(0.3, 0.55), rng.uniform(-0.2, 0.2), rng.uniform(0.15, 0.35)],
+        )
         Bi = np.linalg.inv(X) @ (Fi @ board if mount == "stand" else np.linalg.inv(Fi) @ board)
-        noise = _T(R.from_euler("xyz", rng.normal(0, np.deg2rad(0.2), 3)).as_rotvec(),
-                   rng.normal(0, 0.001, 3))  # 1 mm / 0.2° on the board poses
+        noise = _T(
+            R.from_euler("xyz", rng.normal(0, np.deg2rad(0.2), 3)).as_rotvec(),
+            rng.normal(0, 0.001, 3),
+        )  # 1 mm / 0.2° on the board poses
         F.append(Fi)
         B.append(Bi @ noise)
     res = hand_eye(F, B, mount)
@@ -98,3 +106,17 @@ def test_charuco_detection_on_a_rendered_board():
     assert np.linalg.norm(T[:3, 3] - T_true[:3, 3]) < 0.005
     with pytest.raises(RobotError, match="corners"):
         detect_board(np.full((720, 1280), 255, np.uint8), K, None, spec)
+
+
+def test_robots_package_imports_light():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, multigrasp.client.robots as r; r.RobotError; r.Workspace;"
+        "from multigrasp.client.robots import cell, executor, inspire, ur5, flexiv, realsense;"
+        "heavy = {'torch', 'open3d', 'mujoco', 'cv2', 'ikpy', 'rtde_control', 'pyrealsense2',"
+        " 'serial', 'pymodbus', 'flexivrdk'} & set(sys.modules); print(sorted(heavy))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

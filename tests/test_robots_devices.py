@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+from robot_fakes import FakeFlexiv, FakeInspireSerial, FakeRTDE, inspire_modbus_server
 
 from multigrasp.client.robots import (
     ConnectionError,
@@ -19,8 +20,6 @@ from multigrasp.client.robots import (
 )
 from multigrasp.client.robots import inspire as ins
 from multigrasp.client.robots.base import from_rotvec_pose, to_quat_pose, to_rotvec_pose
-
-from robot_fakes import FakeFlexiv, FakeInspireSerial, FakeRTDE, inspire_modbus_server
 
 
 def test_frames_match_the_protocol():
@@ -199,7 +198,7 @@ def test_flexiv_nrt_cartesian_mode_tool_and_workspace(monkeypatch):
     assert np.allclose(add[2], to_quat_pose(tcp)) and add[3] == 0.7
     T = from_rotvec_pose([0.5, 0.1, 0.3, np.pi, 0, 0])
     arm.move_linear(T, 0.2, 1.0)
-    (_, group, pose, v), = fake.motions()
+    ((_, group, pose, v),) = fake.motions()
     assert group == "ARMS" and np.allclose(pose, to_quat_pose(T)) and v == pytest.approx(0.1)
     outside = T.copy()
     outside[2, 3] = -0.2

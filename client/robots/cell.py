@@ -3,7 +3,8 @@
 A cell ties an arm, a hand and a camera together with the transforms between them::
 
     name: ur5-lab
-    arm: {kind: ur5, address: 192.168.1.10, workspace: {min: [...], max: [...]}, home: ..., drop: ...}
+    arm: {kind: ur5, address: 192.168.1.10, workspace: {min: [...], max: [...]},
+          home: ..., drop: ...}
     hand: {kind: inspire, transport: serial, address: /dev/ttyUSB0}
     camera: {kind: realsense, serial: "123456789", mount: stand}
     transforms:
@@ -144,9 +145,10 @@ class ArmConfig(BaseModel):
 
     @property
     def kinematics(self) -> str:
-        return self.model or {"ur5": "ur5", "ur5e": "ur5e", "flexiv": "rizon4", "sim": "ur5"}[
-            self.kind
-        ]
+        return (
+            self.model
+            or {"ur5": "ur5", "ur5e": "ur5e", "flexiv": "rizon4", "sim": "ur5"}[self.kind]
+        )
 
 
 class HandConfig(BaseModel):
@@ -325,8 +327,14 @@ def connect_cell(config: CellConfig, **sim_options) -> Cell:
             from .ur5 import ServoParams, UR5Arm
 
             s = a.servo
-            arm = UR5Arm(a.address, ws, tcp, payload=payload, speed_scale=a.speed_scale,
-                         servo=ServoParams(s.speed, s.acceleration, s.time, s.lookahead, s.gain))
+            arm = UR5Arm(
+                a.address,
+                ws,
+                tcp,
+                payload=payload,
+                speed_scale=a.speed_scale,
+                servo=ServoParams(s.speed, s.acceleration, s.time, s.lookahead, s.gain),
+            )
         else:
             from .flexiv import FlexivArm
 

@@ -149,7 +149,9 @@ class GraspExecutor:
         self.run_id = run_id or uuid.uuid4().hex[:8]
         self.log = log or (lambda s: None)
         self.hand_model = get_hand(self.config.hand.profile)
-        self.kinematics = ArmKinematics(self.config.arm.kinematics, tcp=self.config.flange_to_hand())
+        self.kinematics = ArmKinematics(
+            self.config.arm.kinematics, tcp=self.config.flange_to_hand()
+        )
         self.workspace = self.config.workspace()
         self._q_home: np.ndarray | None = None
         self._confirmed = confirm is None

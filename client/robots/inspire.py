@@ -59,25 +59,31 @@ CMD_READ, CMD_WRITE = 0x11, 0x12
 REQUEST_HEAD, REPLY_HEAD = b"\xeb\x90", b"\x90\xeb"
 N = len(HAND_DOF)
 
+
 def checksum(body: bytes) -> int:
     """Sum of the bytes from ``id`` through the data, & 0xFF."""
     return sum(body) & 0xFF
+
 
 def _frame(head: bytes, hand_id: int, cmd: int, addr: int, data: bytes) -> bytes:
     body = bytes([hand_id & 0xFF, len(data) + 3, cmd, addr & 0xFF, (addr >> 8) & 0xFF]) + data
     return head + body + bytes([checksum(body)])
 
+
 def read_frame(hand_id: int, addr: int, nbytes: int) -> bytes:
     """The request that reads ``nbytes`` bytes from ``addr``."""
     return _frame(REQUEST_HEAD, hand_id, CMD_READ, addr, bytes([nbytes]))
+
 
 def write_frame(hand_id: int, addr: int, data: bytes) -> bytes:
     """The request that writes ``data`` at ``addr``."""
     return _frame(REQUEST_HEAD, hand_id, CMD_WRITE, addr, data)
 
+
 def reply_frame(hand_id: int, cmd: int, addr: int, data: bytes) -> bytes:
     """A device's reply (what the hand sends back; used by fakes and tests)."""
     return _frame(REPLY_HEAD, hand_id, cmd, addr, data)
+
 
 def _int16s(values: Sequence[int]) -> list[int]:
     v = [int(x) for x in np.asarray(values).reshape(-1)]
@@ -87,6 +93,7 @@ def _int16s(values: Sequence[int]) -> list[int]:
         if not -1 <= x <= 1000:
             raise ValueError(f"device units are 0..1000 (or -1 = unchanged), got {x}")
     return v
+
 
 # ------------------------------------------------------------------------------- transports
 class _Serial:
@@ -186,6 +193,7 @@ class _Serial:
     def close(self) -> None:
         self.io.close()
 
+
 class _Modbus:
     """Modbus TCP transport (pymodbus 3.10+ client: ``device_id`` keyword)."""
 
@@ -232,6 +240,7 @@ class _Modbus:
 
     def close(self) -> None:
         self.client.close()
+
 
 # ------------------------------------------------------------------------------- the hand
 class InspireHand:
