@@ -139,6 +139,7 @@ def _run_real(cfg, client, args, log) -> dict:
     try:
         ex = GraspExecutor(cell, client, source="real", dry_run=args.dry_run, confirm=confirm,
                            top_k=args.top_k, log=log)  # fmt: skip
+        ex.go_home()
         for k in range(args.picks):
             try:
                 r = ex.pick(label=f"pick{k}")
@@ -184,10 +185,10 @@ def _cmd_check(args) -> int:
     ok = True
     if cfg.simulated:
         from multigrasp.sim.cell import SimCell
-        from multigrasp.sim.clearing import make_plate
+        from multigrasp.sim.scenes import make_scene
 
         sim = SimCell(cfg)
-        sim.load(make_plate(0, 0)[1])
+        sim.load(make_scene(seed=0, num_objects=2))  # a small scene: the devices are the point
         devices = {"arm": sim.arm, "hand": sim.hand, "camera": sim.camera}
     else:
         try:

@@ -148,3 +148,13 @@ def test_dry_run_plans_and_sends_nothing(sim, planner):
     res = _executor(sim, client, dry_run=True, log=lines.append).pick()
     assert res.reason == "dry_run" and not res.executed and client.trials == []
     assert sim.arm.commands == [] and any("[dry-run] pregrasp" in s for s in lines)
+
+
+def test_declined_confirmation_moves_nothing(sim, planner):
+    from multigrasp.client.robots import RobotError
+
+    asked = []
+    ex = _executor(sim, LocalClient(planner), confirm=lambda text: asked.append(text) or False)
+    with pytest.raises(RobotError, match="declined"):
+        ex.go_home()
+    assert asked and "home" in asked[0] and sim.arm.commands == []

@@ -223,6 +223,25 @@ class GraspExecutor:
             self._q_home = self.kinematics.inverse(self.config.arm.home.matrix4())
         return self._q_home
 
+    def _confirm_once(self, text: str) -> None:
+        if self._confirmed or self.dry_run:
+            return
+        if not self.confirm(text):
+            raise _Aborted("the operator declined the first motion; nothing moved")
+        self._confirmed = True
+
+    def go_home(self) -> None:
+        """Move to ``arm.home`` (out of the camera's view), confirmed like any first motion."""
+        home = self.config.arm.home.matrix4()
+        self.home_joints()
+        self._confirm_once(f"first motion: home at {np.round(home[:3, 3], 3).tolist()} m (base)")
+        res = PickResult(False, False, "home")
+        try:
+            self._move(res, "home", home, self.config.arm.speed)
+        except BaseException as exc:
+            self._recover(res, exc, "robot_error")
+            raise
+
     # ------------------------------------------------------------------ the cycle
     def pick(self, label: str | None = None) -> PickResult:
         """One attempt; returns its ``PickResult`` (after recording the trial). Safety stops
@@ -260,12 +279,10 @@ class GraspExecutor:
         res = PickResult(not self.dry_run, False, "dry_run" if self.dry_run else "ok", grasp=g,
                          rank=rank, skipped=skipped, plan_ms=plan_ms)  # fmt: skip
         self.last = res  # what a caller catching a safety stop inspects
-        if not self._confirmed and not self.dry_run:
-            text = (f"first motion: pre-grasp at {np.round(targets['pregrasp'][:3, 3], 3).tolist()}"
-                    f" m (base), {g.grasp_type} grasp")  # fmt: skip
-            if not self.confirm(text):
-                raise _Aborted("the operator declined the first motion; nothing moved")
-            self._confirmed = True
+        self._confirm_once(
+            f"first motion: pre-grasp at {np.round(targets['pregrasp'][:3, 3], 3).tolist()} m "
+            f"(base), {g.grasp_type} grasp"
+        )
         try:
             self._execute(res, g, targets)
         except (SafetyStopError, _Aborted) as exc:

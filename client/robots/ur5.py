@@ -46,6 +46,22 @@ ROBOT_MODES = {
 }  # fmt: skip
 
 
+class _Locked:
+    """One RTDE interface shared by the caller and the watchdog thread: calls are serialised."""
+
+    def __init__(self, obj: Any, lock: threading.RLock):
+        self._obj, self._lock = obj, lock
+
+    def __getattr__(self, name: str):
+        fn = getattr(self._obj, name)
+
+        def call(*args):
+            with self._lock:
+                return fn(*args)
+
+        return call
+
+
 @dataclass(frozen=True)
 class ServoParams:
     """servoL parameters (ur_rtde): ``speed``/``acceleration`` (unused by current firmware but
@@ -94,7 +110,7 @@ class UR5Arm(ArmBase):
         self._alive = True
         try:
             self._recv = rtde_receive.RTDEReceiveInterface(host)
-            self._ctrl = rtde_control.RTDEControlInterface(host)
+            self._ctrl = _Locked(rtde_control.RTDEControlInterface(host), threading.RLock())
         except RuntimeError as exc:
             raise ConnectionError(
                 f"UR at {host}: {exc}. Check the Ethernet cable and IP, that the robot is powered "
@@ -199,6 +215,12 @@ class UR5Arm(ArmBase):
                 )
             time.sleep(self.poll_s)
         self.check_safety()
+        off = float(np.linalg.norm(self.pose()[:3, 3] - T[:3, 3]))
+        if off > 0.005:  # the controller dropped or cut the move short without a stop
+            raise RobotError(
+                f"UR at {self.host}: moveL ended {off * 1000:.0f} mm from its target; "
+                f"{self._state_text()}"
+            )
 
     def servo(self, T: np.ndarray) -> None:
         T = self.check_target(T)
