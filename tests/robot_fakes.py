@@ -428,3 +428,133 @@ class FakeFlexiv:
 
 __all__ = ["FakeFlexiv", "FakeInspireSerial", "FakeRTDE", "from_quat_pose", "from_rotvec_pose",
            "inspire_modbus_server", "to_quat_pose"]  # fmt: skip
+
+
+# ------------------------------------------------------------------------------- pyrealsense2
+
+
+class FakeRealSense:
+    """pyrealsense2 with the real names, streaming one synthetic depth image (z16 at the
+    device's depth units) and an RGB image; ``pointcloud.calculate`` deprojects like the SDK
+    (pinhole, depth × depth_scale, (0, 0, 0) where there is no return)."""
+
+    def __init__(self, depth_m: np.ndarray, fx=600.0, fy=600.0, ppx=None, ppy=None,
+                 depth_scale=0.001):  # fmt: skip
+        h, w = depth_m.shape
+        self.z16 = np.rint(depth_m / depth_scale).astype(np.uint16)
+        self.rgb = np.zeros((h, w, 3), np.uint8)
+        self.rgb[..., 0] = 200
+        self.rgb[: h // 2, :, 1] = 255
+        intr = SimpleNamespace(fx=fx, fy=fy, ppx=w / 2 if ppx is None else ppx,
+                               ppy=h / 2 if ppy is None else ppy, width=w, height=h,
+                               coeffs=[0.0] * 5)  # fmt: skip
+        ext = SimpleNamespace(rotation=[1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0],
+                              translation=[0.015, 0.0, 0.0])  # fmt: skip
+        self.calls: list[tuple] = []
+        fake = self
+
+        class Profile:
+            def as_video_stream_profile(self):
+                return self
+
+            def get_intrinsics(self):
+                return intr
+
+            def get_extrinsics_to(self, other):
+                return ext
+
+        class Frame:
+            def __init__(self, data):
+                self.data = data
+
+            def get_profile(self):
+                return Profile()
+
+            def as_depth_frame(self):
+                return self
+
+            def get_data(self):
+                return self.data
+
+        class Frameset:
+            def get_depth_frame(self):
+                return Frame(fake.z16)
+
+            def get_color_frame(self):
+                return Frame(fake.rgb)
+
+            def get_timestamp(self):
+                return 1234.5
+
+        class Points:
+            def __init__(self, depth):
+                z = depth.data.astype(np.float64) * depth_scale
+                v, u = np.mgrid[0:h, 0:w]
+                x = (u - intr.ppx) / intr.fx * z
+                y = (v - intr.ppy) / intr.fy * z
+                self.xyz = np.stack([x, y, z], -1).reshape(-1, 3).astype(np.float32)
+                uv = np.stack([(u + 0.5) / w, (v + 0.5) / h], -1).reshape(-1, 2)
+                self.uv = uv.astype(np.float32)
+
+            def get_vertices(self):
+                return self.xyz.view([("x", "f4"), ("y", "f4"), ("z", "f4")]).reshape(-1)
+
+            def get_texture_coordinates(self):
+                return self.uv.view([("u", "f4"), ("v", "f4")]).reshape(-1)
+
+        class pointcloud:  # noqa: N801 - the SDK's names
+            def map_to(self, frame):
+                fake.calls.append(("map_to",))
+
+            def calculate(self, depth):
+                return Points(depth)
+
+        class _Filter:
+            def process(self, frame):
+                fake.calls.append(("filter", type(self).__name__))
+                return frame
+
+        class spatial_filter(_Filter):  # noqa: N801
+            pass
+
+        class temporal_filter(_Filter):  # noqa: N801
+            pass
+
+        class hole_filling_filter(_Filter):  # noqa: N801
+            pass
+
+        class config:  # noqa: N801
+            def enable_device(self, serial):
+                fake.calls.append(("enable_device", serial))
+
+            def enable_stream(self, stream, w_, h_, fmt, fps):
+                fake.calls.append(("enable_stream", stream, w_, h_, fmt, fps))
+
+        class Device:
+            def first_depth_sensor(self):
+                return SimpleNamespace(get_depth_scale=lambda: depth_scale)
+
+            def get_info(self, key):
+                return {"name": "Intel RealSense D415", "serial": "0001",
+                        "firmware": "5.16"}[key]  # fmt: skip
+
+        class pipeline:  # noqa: N801
+            def start(self, cfg):
+                fake.calls.append(("start",))
+                return SimpleNamespace(get_device=lambda: Device())
+
+            def wait_for_frames(self, timeout_ms=5000):
+                return Frameset()
+
+            def stop(self):
+                fake.calls.append(("stop",))
+
+        self.module = SimpleNamespace(
+            pipeline=pipeline, config=config, pointcloud=pointcloud,
+            spatial_filter=spatial_filter, temporal_filter=temporal_filter,
+            hole_filling_filter=hole_filling_filter,
+            stream=SimpleNamespace(depth="depth", color="color"),
+            format=SimpleNamespace(z16="z16", rgb8="rgb8"),
+            camera_info=SimpleNamespace(name="name", serial_number="serial",
+                                        firmware_version="firmware"),
+        )  # fmt: skip

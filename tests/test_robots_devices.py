@@ -228,3 +228,27 @@ def test_realsense_adapter_uses_real_sdk_names():
         assert hasattr(rs, n)
     assert hasattr(rs.config, "enable_device") and hasattr(rs.points, "get_texture_coordinates")
     assert hasattr(rs.stream_profile, "get_extrinsics_to")
+
+
+def test_realsense_capture_deprojects_in_metres(monkeypatch):
+    from robot_fakes import FakeRealSense
+
+    from multigrasp.client.robots.realsense import RealSenseCamera
+
+    depth = np.full((48, 64), 0.6)
+    depth[:4] = 0.0  # no return: dropped
+    fake = FakeRealSense(depth, fx=60.0, fy=60.0)
+    monkeypatch.setitem(sys.modules, "pyrealsense2", fake.module)
+    with RealSenseCamera("0001", (64, 48, 30), warmup=2) as cam:
+        f = cam.capture()
+        assert cam.state()["depth_scale_m"] == 0.001
+    assert ("enable_device", "0001") in fake.calls and ("stop",) in fake.calls
+    assert [c[1] for c in fake.calls if c[0] == "filter"] == [
+        "spatial_filter", "temporal_filter", "hole_filling_filter"]  # fmt: skip
+    assert f.points.dtype == np.float32 and f.points.shape == (44 * 64, 3)
+    assert np.allclose(f.points[:, 2], 0.6)
+    u, v = 10, 20  # pixel (u, v) → ((u - cx) z / fx, (v - cy) z / fy, z)
+    assert np.allclose(f.points[(v - 4) * 64 + u], [(u - 32) * 0.01, (v - 24) * 0.01, 0.6])
+    assert f.colors.shape == f.points.shape and f.color_image.shape == (48, 64, 3)
+    assert np.allclose(f.depth_intrinsics, [[60, 0, 32], [0, 60, 24], [0, 0, 1]])
+    assert f.depth_to_color[0, 3] == pytest.approx(0.015) and f.timestamp == pytest.approx(1.2345)
