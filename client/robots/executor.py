@@ -364,6 +364,7 @@ class GraspExecutor:
 
     def _release_and_retreat(self, res: PickResult, t: dict[str, np.ndarray]) -> None:
         a = self.config.arm
+        self.cell.hand.set_speeds([1000] * 6)  # the close speeds were slow for some actuators
         self.cell.hand.set_actuators(OPEN)
         self._wait_hand(self.config.safety.close_timeout)
         self._move(res, "retreat", t["pregrasp"], a.approach_speed)

@@ -89,7 +89,9 @@ class ArmKinematics:
     def chain(self):
         ik_chain = require("ikpy.chain", "ikpy>=3.4")
         ik_link = require("ikpy.link", "ikpy>=3.4")
-        L = ik_link.URDFLink
+        def L(*args, **kw):  # numeric link matrices: the symbolic (sympy) ones take seconds
+            return ik_link.URDFLink(*args, use_symbolic_matrix=False, **kw)
+
         links = [ik_link.OriginLink()]
         if self.model.startswith("ur"):
             fixed = [(np.zeros(3), np.zeros(3))]  # joint 1 sits at the base origin
@@ -109,7 +111,7 @@ class ArmKinematics:
             links.append(L("flange", np.array(xyz, float), np.array(rpy, float),
                            joint_type="fixed"))  # fmt: skip
         links.append(L("tcp", self.tcp[:3, 3].copy(), _rpy(self.tcp[:3, :3]), joint_type="fixed"))
-        mask = [isinstance(lk, L) and lk.joint_type == "revolute" for lk in links]
+        mask = [getattr(lk, "joint_type", "fixed") == "revolute" for lk in links]
         return ik_chain.Chain(links, active_links_mask=mask, name=self.model)
 
     @property
