@@ -100,7 +100,7 @@ def _cmd_run(args) -> int:
 
             try:
                 summary = run_sim_cell(cfg, client, args.objects or "builtin", args.plates,
-                                       args.seed, log=log)  # fmt: skip
+                                       args.seed, dry_run=args.dry_run, log=log)  # fmt: skip
             except (ValueError, RobotError) as exc:
                 return _err(str(exc))
             _print_summary(summary)

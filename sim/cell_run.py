@@ -43,6 +43,7 @@ def run_sim_cell(
     *,
     max_failures: int = MAX_FAILURES,
     plan_options: dict | None = None,
+    dry_run: bool = False,
     log=None,
 ) -> dict:
     """Clear ``plates`` plates of run ``seed``; the summary dict (see the module docstring)."""
@@ -61,7 +62,7 @@ def run_sim_cell(
         state["fallen"] = fallen
         return state["held"] >= 0 and state["held"] in fallen
 
-    ex = GraspExecutor(cell.as_cell(), client, source="sim", truth=truth, top_k=5,
+    ex = GraspExecutor(cell.as_cell(), client, dry_run=dry_run, source="sim", truth=truth, top_k=5,
                        plan_options={"num_seeds": 512, **(plan_options or {})},
                        run_id=f"s{seed}-{uuid.uuid4().hex[:6]}", log=log)  # fmt: skip
     done: list[Plate] = []

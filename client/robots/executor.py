@@ -219,8 +219,15 @@ class GraspExecutor:
         return t
 
     def home_joints(self) -> np.ndarray:
+        """IK of the home pose; on first use also checks home and drop against the workspace
+        and the arm's reach (a cell-file error, raised before anything moves)."""
         if self._q_home is None:
-            self._q_home = self.kinematics.inverse(self.config.arm.home.matrix4())
+            home, drop = self.config.arm.home.matrix4(), self.config.arm.drop.matrix4()
+            self.workspace.check(home, "arm.home")
+            self.workspace.check(drop, "arm.drop")
+            q = self.kinematics.inverse(home)
+            self.kinematics.inverse(drop, q)
+            self._q_home = q
         return self._q_home
 
     def _confirm_once(self, text: str) -> None:
