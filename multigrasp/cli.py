@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from multigrasp import healthcheck
+from multigrasp.cell_cli import register as register_cell
 from multigrasp.errors import MultigraspError
 
 _OBJECTS_HELP = "'builtin' or a folder of meshes (OBJ, STL, PLY, OFF, GLB, glTF) and URDFs"
@@ -65,6 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sim_commands(sub)
     _add_training_commands(sub)
     healthcheck.register(sub)
+    register_cell(sub)
     return parser
 
 
@@ -129,7 +131,9 @@ def _add_sim_commands(sub) -> None:
         "policy; two-finger: the parallel-jaw baseline",
     )
     ben.add_argument("--objects", default="builtin", help=_OBJECTS_HELP)
-    ben.add_argument("--scenes", type=int, default=10, help="plates to clear")
+    ben.add_argument(
+        "--scenes", "--plates", dest="scenes", type=int, default=10, help="plates to clear"
+    )
     ben.add_argument("--seed", type=int, default=0, help="run seed (same seed, same plates)")
     ben.add_argument("--workers", type=int, default=2, help="processes clearing plates")
     ben.add_argument(
