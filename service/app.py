@@ -49,6 +49,7 @@ from starlette.formparsers import MultiPartException, MultiPartParser
 
 import multigrasp
 from multigrasp.errors import (
+    CloudUnitsError,
     InvalidCloudError,
     MultigraspError,
     ProfileError,
@@ -380,7 +381,7 @@ def decode_cloud(cloud: schemas.CloudIn, max_points: int) -> tuple[np.ndarray, n
         _check_points(len(cloud.points), max_points)
         points = np.asarray(cloud.points, np.float32).reshape(-1, 3)
     if np.abs(points).max(initial=0.0) > schemas.MAX_COORD_M:
-        raise InvalidCloudError(
+        raise CloudUnitsError(
             f"cloud has coordinates beyond ±{schemas.MAX_COORD_M:g} m (a cloud in millimetres?); "
             "coordinates are metres"
         )
