@@ -65,10 +65,12 @@ def seed_neighbourhoods(
         pts = centres[:1] if len(centres) else np.zeros((1, 3))
     cloud = pts[voxel_representatives(pts, NEIGHBOURHOOD_VOXEL)]
     kk = min(k, len(cloud))
-    _, idx = cKDTree(cloud).query(centres, k=kk)
+    # An unbalanced tree builds in half the time and answers the same nearest points.
+    tree = cKDTree(cloud, balanced_tree=False)
+    _, idx = tree.query(centres, k=kk, workers=-1 if len(centres) > 64 else 1)
     idx = np.asarray(idx).reshape(len(centres), kk)
     rel = cloud[idx] - centres[:, None, :]
-    local = np.einsum("mkj,mji->mki", rel, np.asarray(rotations, np.float64)) / max_width
+    local = (rel @ np.asarray(rotations, np.float64)) / max_width  # (M,K,3) @ (M,3,3)
     if kk < k:
         local = np.concatenate([local, np.repeat(local[:, :1], k - kk, axis=1)], axis=1)
     return local.astype(np.float32)
