@@ -43,6 +43,12 @@ from multigrasp.planning.preprocess import (
     preprocess,
     select_seeds,
 )
+from multigrasp.planning.pruning import (
+    approach_test,
+    hopeless_seeds,
+    model_rows,
+    score_ceiling,
+)
 
 Mode = Literal["exploit", "explore"]
 #: Relative score given up per depth index short of the deepest under the antipodal prior:
@@ -260,16 +266,31 @@ class Planner:
     def _candidates(self, scene, hand: Hand, opts: PlanOptions, rng, clock):
         allowed = _allowed_types(hand, opts.grasp_types)
         seeds = select_seeds(scene, opts.num_seeds, rng)
-        parts = self._represent(scene, seeds, opts.augment, rng)
-        _lap(clock, "representation")
         uncertain = opts.mode == "explore" and opts.explore_types == "uncertain"
         decision = None if opts.mode == "explore" and not uncertain else self.decision_for(hand)
         if uncertain and decision is None:
             raise InvalidParameterError(
                 f"explore_types='uncertain' needs a decision model for hand {hand.name!r}"
             )
+        # exploit only: explore is the paper's policy (and how the shipped trials were collected)
+        centroids = segment_centroids(scene, seeds) if opts.mode == "exploit" else None
+        weight = None
+        if centroids is not None and opts.centroid_scale > 0:
+            weight = centroid_weight(scene, seeds, opts.centroid_scale, centroids=centroids)
+        tau = _min_score(opts, decision)
+        # seeds that cannot be candidates are not represented (pruning: exact)
+        approach_ok = approach_test(scene.up, scene.camera_position, opts.max_approach_angle)
+        parts = self._represent(
+            scene, seeds, opts.augment, rng, hopeless_seeds(weight, tau), approach_ok
+        )
+        _lap(clock, "representation")
         cone = [_in_approach_cone(scene, p.rep, opts.max_approach_angle) for p in parts]
         table = self.feasibility(hand)
+        use_antipodal = opts.mode == "exploit" and decision is not None and opts.antipodal_scale > 0
+        antipodal = [
+            antipodal_weight(p.rep.scores, opts.antipodal_scale) if use_antipodal else None
+            for p in parts
+        ]
         scores = [
             _cell_scores(
                 p.rep,
@@ -282,24 +303,15 @@ class Planner:
                 table,
                 scene.raw_points,
                 opts.min_antipodal,
+                ceiling=score_ceiling(weight, aw, p.rep.scores.shape) if tau > 0 else None,
+                tau=tau,
             )
-            for p, ok in zip(parts, cone, strict=True)
+            for p, ok, aw in zip(parts, cone, antipodal, strict=True)
         ]
-        # exploit only: explore is the paper's policy (and how the shipped trials were collected)
-        centroids = (
-            segment_centroids(scene, parts[0].rep.seed_index) if opts.mode == "exploit" else None
-        )
-        if centroids is not None and opts.centroid_scale > 0:
-            weight = centroid_weight(
-                scene, parts[0].rep.seed_index, opts.centroid_scale, centroids=centroids
-            )
+        if weight is not None:
             scores = [s * weight[:, None, None, None] for s in scores]  # parts share the seeds
-        if opts.mode == "exploit" and decision is not None and opts.antipodal_scale > 0:
-            scores = [
-                s * antipodal_weight(p.rep.scores, opts.antipodal_scale)[..., None]
-                for s, p in zip(scores, parts, strict=True)
-            ]
-        tau = _min_score(opts, decision)
+        if use_antipodal:
+            scores = [s * aw[..., None] for s, aw in zip(scores, antipodal, strict=True)]
         if tau > 0:
             # zeroed cells are never candidates, in either collision pass
             scores = [np.where(s >= tau, s, 0.0).astype(np.float32) for s in scores]
@@ -314,25 +326,26 @@ class Planner:
         _lap(clock, "candidates")
         return grasps, decision, parts, cells, scores, centroids
 
-    def _represent(self, scene: SceneCloud, seeds, augment: int, rng) -> list[_Part]:
-        parts = [
-            _Part(
-                self.representation.represent(scene.points, scene.normals, seeds, tree=scene.tree),
-                np.eye(3),
-                np.zeros(3),
-            )
-        ]
+    def _represent(
+        self, scene: SceneCloud, seeds, augment: int, rng, skip=None, approach_ok=None
+    ) -> list[_Part]:
+        """The representation passes; ``skip`` (M,) bool and ``approach_ok`` (the cone, for
+        the original cloud's pass): seeds not computed (``AnalyticRepresentation.represent``)."""
+        rep = self.representation.represent(
+            scene.points, scene.normals, seeds, tree=scene.tree, skip=skip, approach_ok=approach_ok
+        )
+        parts = [_Part(rep, np.eye(3), np.zeros(3))]
         for _ in range(augment):
-            parts.append(self._augmented(scene, seeds, rng))
+            parts.append(self._augmented(scene, seeds, rng, skip))
         return parts
 
-    def _augmented(self, scene: SceneCloud, seeds, rng) -> _Part:
+    def _augmented(self, scene: SceneCloud, seeds, rng, skip=None) -> _Part:
         """The paper's augmentation: represent a randomly moved copy, then map it back."""
         R = Rotation.from_rotvec(rng.normal(0, 0.25, 3)).as_matrix()
         t = rng.uniform(-0.05, 0.05, 3)
         pts = (scene.points @ R.T + t).astype(np.float32)
         nrm = (scene.normals @ R.T).astype(np.float32)
-        rep = self.representation.represent(pts, nrm, seeds)
+        rep = self.representation.represent(pts, nrm, seeds, skip=skip)
         rep.points = scene.points[rep.seed_index].copy()
         rep.views = (rep.views @ R).astype(np.float32)
         return _Part(rep, R.T, -R.T @ t)
@@ -694,12 +707,7 @@ def _in_approach_cone(scene: SceneCloud, rep: Representation, max_angle: float) 
     gravity when the camera pose is known) or, without a pose, of the camera's viewing ray:
     the directions an arm above the scene reaches without dragging its wrist over the table.
     """
-    if scene.up is not None:
-        ref = np.broadcast_to(-scene.up.astype(np.float32), rep.points.shape)
-    else:
-        ray = rep.points - scene.camera_position
-        ref = ray / np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-9)
-    return np.einsum("ij,ij->i", rep.views, ref) >= np.cos(max_angle) - 1e-6
+    return approach_test(scene.up, scene.camera_position, max_angle)(rep.points, rep.views)
 
 
 def _cell_scores(
@@ -713,12 +721,16 @@ def _cell_scores(
     table: FeasibilityTable,
     raw_points: np.ndarray,
     min_antipodal: float,
+    ceiling: np.ndarray | None = None,
+    tau: float = 0.0,
 ) -> np.ndarray:
     """(M,A,D,C) ranking score per cell; 0 where the parallel grasp is infeasible, the hand
     cannot pre-shape that type at that width and depth, or the seed's approach is outside the
     cone (seed_ok (M,) False), and in exploit mode where the antipodal score is below
     ``min_antipodal``. raw_points (R,3): the observed cloud, for a decision model that reads
-    raw neighbourhoods (the shipped Inspire model) instead of the representation."""
+    raw neighbourhoods (the shipped Inspire model) instead of the representation. ceiling
+    (M,A,D), tau: the exploit score bound and threshold (``pruning.model_rows``): the decision
+    model runs only on rows whose cells can reach tau."""
     M, A, D = rep.scores.shape
     C = len(hand.grasp_types)
     depth = np.broadcast_to(rep.depths[None, None, :], rep.widths.shape)
@@ -735,7 +747,7 @@ def _cell_scores(
         return _explore_cells(valid, rep.scores, types, rng)
     valid &= (rep.scores >= min_antipodal)[..., None]
     if decision is not None:
-        needed = valid.any(axis=(2, 3))  # (M,A): rows of cells the ranking can use
+        needed = model_rows(valid, ceiling, tau)  # (M,A): rows of cells the ranking can use
         rows = np.flatnonzero(needed.any(axis=1))  # seeds worth a forward pass
         score = np.zeros((M, A, D, C), np.float32)
         if len(rows):

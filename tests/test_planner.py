@@ -529,3 +529,40 @@ def test_exploit_keeps_fingers_out_of_the_hidden_part_of_a_cut_off_object(planne
     assert len(_deepest_finger(planner, seen_jar, seen)) >= 5
     monkeypatch.setattr(collision, "unseen_fingers", lambda cs, c, r, f: np.zeros(len(c), bool))
     assert _deepest_finger(planner, jar, cloud).max() > 0.01  # the point checks alone do not
+
+
+def test_pruning_skips_work_and_changes_no_plan(planner: Planner, monkeypatch):
+    # Seeds whose centroid weight is below min_score, or none of whose views is in the cone,
+    # are not represented, and rows whose score ceiling is below it get no forward pass: the
+    # bounds are exact, so the plan is the one computed without them.
+    from multigrasp.models.decision import DecisionPolicy
+    from multigrasp.models.representation.analytic import AnalyticRepresentation
+    from multigrasp.planning import planner as planner_module
+
+    _, cloud = _scene(2, 5)
+    represented, forwarded = [], []
+    represent, predict = AnalyticRepresentation.represent, DecisionPolicy.predict
+
+    def counting_represent(self, points, normals, seed_index, tree=None, skip=None, **kw):
+        rep = represent(self, points, normals, seed_index, tree=tree, skip=skip, **kw)
+        represented.append(int(rep.scores.any(axis=(1, 2)).sum()))
+        return rep
+
+    def counting_predict(self, inputs, *args, **kwargs):
+        forwarded.append(len(inputs))
+        return predict(self, inputs, *args, **kwargs)
+
+    monkeypatch.setattr(AnalyticRepresentation, "represent", counting_represent)
+    monkeypatch.setattr(DecisionPolicy, "predict", counting_predict)
+    pruned = planner.plan(cloud.points, camera_pose=cloud.camera_pose, top_k=20, seed=0)
+
+    def unpruned_represent(self, points, normals, seed_index, tree=None, **_):
+        return counting_represent(self, points, normals, seed_index, tree=tree)
+
+    monkeypatch.setattr(AnalyticRepresentation, "represent", unpruned_represent)
+    monkeypatch.setattr(planner_module, "model_rows", lambda valid, *_: valid.any(axis=(2, 3)))
+    full = planner.plan(cloud.points, camera_pose=cloud.camera_pose, top_k=20, seed=0)
+    assert represented[0] < represented[1] and forwarded[0] < forwarded[1]
+    assert len(pruned.grasps) == len(full.grasps) >= 10
+    for name in ("score", "translation", "rotation", "wrist", "type_index", "q_preshape"):
+        np.testing.assert_array_equal(getattr(pruned.grasps, name), getattr(full.grasps, name))

@@ -308,3 +308,44 @@ def test_contact_friction_takes_the_normal_of_a_surface_that_runs_on_past_the_co
     nrm = np.broadcast_to([-np.cos(alpha), np.sin(alpha), 0.0], pts.shape)
     mu = contact_friction(pts, nrm, np.zeros(3), np.eye(3), 0.02, -0.01, 0.01)
     assert mu[0] == pytest.approx(1.0 / np.tan(alpha), rel=0.02)
+
+
+def test_skipped_seeds_score_zero_and_leave_the_others_unchanged(model, partial_box):
+    pts, nrm = partial_box
+    seeds = np.arange(0, len(pts), 13)
+    ref = model.represent(pts, nrm, seeds)
+    skip = np.arange(len(seeds)) % 3 == 0
+    rep = model.represent(pts, nrm, seeds, skip=skip)
+    np.testing.assert_array_equal(rep.scores[~skip], ref.scores[~skip])
+    np.testing.assert_array_equal(rep.widths[~skip], ref.widths[~skip])
+    np.testing.assert_array_equal(rep.views[~skip], ref.views[~skip])
+    np.testing.assert_array_equal(rep.seed_index, ref.seed_index)
+    assert not rep.scores[skip].any() and not rep.widths[skip].any()
+    inward = -nrm[seeds[skip]] / np.linalg.norm(nrm[seeds[skip]], axis=1, keepdims=True)
+    np.testing.assert_allclose(rep.views[skip], inward, atol=1e-6)
+    assert ref.scores[skip].any()  # something real was left out
+    with pytest.raises(ValueError, match="skip"):
+        model.represent(pts, nrm, seeds, skip=skip[:-1])
+
+
+def test_seeds_with_no_acceptable_view_are_not_computed(model, partial_box):
+    # Accept only approaches within 30 degrees of straight down: the side faces' views
+    # (inward normal horizontal, tilted by 25 degrees at most) all fail, the top face's pass.
+    pts, nrm = partial_box
+    seeds = np.arange(0, len(pts), 7)
+    ref = model.represent(pts, nrm, seeds)
+    calls = []
+
+    def down(points, views):
+        assert points.dtype == np.float32 and views.shape == points.shape
+        calls.append(len(points))
+        return views[:, 2] <= -np.cos(np.deg2rad(30.0))
+
+    rep = model.represent(pts, nrm, seeds, approach_ok=down)
+    assert calls == [len(seeds)] * model.num_views  # every candidate view asked once
+    side = np.abs(nrm[seeds, 2]) < 0.1
+    top = nrm[seeds, 2] > 0.9
+    assert side.any() and top.any()
+    assert not rep.scores[side].any() and ref.scores[side].any()
+    np.testing.assert_array_equal(rep.scores[top], ref.scores[top])
+    np.testing.assert_array_equal(rep.views[top], ref.views[top])

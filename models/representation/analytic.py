@@ -321,6 +321,8 @@ class AnalyticRepresentation:
         normals: np.ndarray,
         seed_index: np.ndarray,
         tree: cKDTree | None = None,
+        skip: np.ndarray | None = None,
+        approach_ok: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     ) -> Representation:
         """Representation of the seeds of a preprocessed cloud.
 
@@ -329,14 +331,57 @@ class AnalyticRepresentation:
             normals: (N,3) unit normals oriented towards the camera (outward).
             seed_index: (M,) int indices of the grasp points in ``points``.
             tree: optional ``cKDTree`` over ``points`` (used when ``neighbour_voxel`` is None).
+            skip: optional (M,) bool, seeds the caller has already ruled out: not computed.
+            approach_ok: optional test ``(seeds (M',3), views (M',3)) -> (M',) bool`` (float32
+                in, cloud frame) of the approaches the caller accepts; a seed none of whose
+                candidate views passes is not computed either (its best view would not pass).
 
         Returns:
             A :class:`Representation` with (M,A,D) scores and widths and the best view per seed.
+            A seed not computed (``skip``, ``approach_ok``) scores 0 with width 0 in every
+            cell (infeasible) and keeps its inward normal as its view.
 
         Raises:
             InvalidCloudError: malformed, empty or non-finite input, or seed indices out of range.
         """
         points, normals, seed_index = self._validate(points, normals, seed_index)
+        m = seed_index.shape[0]
+        if skip is not None:
+            skip = np.asarray(skip, bool)
+            if skip.shape != (m,):
+                raise ValueError(f"skip must be ({m},) bool, got {skip.shape}")
+        if m and approach_ok is not None:
+            views = perturbed_views(normals[seed_index], self.num_views, self.view_tilt)
+            seeds32 = points[seed_index]
+            reachable = np.zeros(m, bool)
+            for v in range(views.shape[1]):
+                reachable |= approach_ok(seeds32, views[:, v].astype(np.float32))
+            skip = ~reachable if skip is None else skip | ~reachable
+        if skip is None or not skip.any():
+            return self._represent(points, normals, seed_index, tree)
+        # Seeds are independent: computing a subset gives the same rows.
+        keep = np.flatnonzero(~skip)
+        part = self._represent(points, normals, seed_index[keep], tree)
+        a, d = self.num_angles, self.depths.shape[0]
+        scores = np.zeros((m, a, d), np.float32)
+        widths = np.zeros((m, a, d), np.float32)
+        views = perturbed_views(normals[seed_index], 1, self.view_tilt)[:, 0].astype(np.float32)
+        scores[keep], widths[keep], views[keep] = part.scores, part.widths, part.views
+        return Representation(
+            points=points[seed_index].astype(np.float32),
+            views=views,
+            scores=scores,
+            widths=widths,
+            angles=self.angles.copy(),
+            depths=self.depths.copy(),
+            seed_index=seed_index,
+            max_width=self.max_width,
+        )
+
+    def _represent(
+        self, points: np.ndarray, normals: np.ndarray, seed_index: np.ndarray, tree
+    ) -> Representation:
+        """:meth:`represent` of validated input, every seed computed."""
         m = seed_index.shape[0]
         a, d = self.num_angles, self.depths.shape[0]
         seeds = points[seed_index]
