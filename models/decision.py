@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import math
+from concurrent.futures import ThreadPoolExecutor
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -34,6 +35,8 @@ WEIGHTS_FILE = "model.safetensors"
 #: Shipped checkpoints live in models/weights/<hand>/.
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 CARD_FILE = "model_card.json"
+#: A forward pass gets a second worker thread only with at least this many seeds per worker.
+MIN_ROWS_PER_WORKER = 64
 _REQUIRED_CARD = ("hand", "num_angles", "num_depths", "num_types", "hidden")
 
 
@@ -256,12 +259,22 @@ class DecisionPolicy:
         model: the model (put in eval mode).
         card: its model card.
         name: shown in responses; defaults to ``decision-<hand>``.
+        num_threads: worker threads of a forward pass (each runs torch single-threaded on a
+            block of rows); None: torch's intra-op thread count. The result does not depend
+            on it.
     """
 
-    def __init__(self, model: DecisionModel, card: dict, name: str | None = None):
+    def __init__(
+        self,
+        model: DecisionModel,
+        card: dict,
+        name: str | None = None,
+        num_threads: int | None = None,
+    ):
         self.model = model.eval()
         self.card = card
         self.name = name or f"decision-{card.get('hand', 'unknown')}"
+        self.num_threads = num_threads
 
     @classmethod
     def load(
@@ -313,11 +326,37 @@ class DecisionPolicy:
         if needed is not None and m.angle_shared:
             return self._predict_rows(feats, np.asarray(needed, bool), batch_size)
         out = np.empty((feats.shape[0], m.num_angles, m.num_depths, m.num_types), np.float32)
-        with torch.inference_mode():
-            for lo in range(0, feats.shape[0], batch_size):
-                chunk = torch.from_numpy(np.ascontiguousarray(feats[lo : lo + batch_size]))
-                out[lo : lo + batch_size] = torch.sigmoid(m(chunk)).numpy()
+        n = feats.shape[0]
+        bounds = [(lo, min(lo + batch_size, n)) for lo in range(0, n, batch_size)]
+        workers = self._workers(n)
+        if workers > 1 and len(bounds) < workers:  # an even share per worker
+            step = -(-n // workers)
+            bounds = [(lo, min(lo + step, n)) for lo in range(0, n, step)]
+
+        def forward(lo: int, hi: int) -> None:
+            with torch.inference_mode():
+                chunk = torch.from_numpy(np.ascontiguousarray(feats[lo:hi]))
+                out[lo:hi] = torch.sigmoid(m(chunk)).numpy()
+
+        if workers > 1:
+            # Rows are independent: single-threaded workers on row blocks give the same
+            # probabilities, use every core, and a core taken by another process slows one
+            # worker instead of stalling an OpenMP barrier (a 2-thread forward pass took 4x
+            # longer than a 1-thread one on a loaded 2-core machine).
+            with ThreadPoolExecutor(
+                workers, initializer=torch.set_num_threads, initargs=(1,)
+            ) as pool:
+                list(pool.map(lambda b: forward(*b), bounds))
+        else:
+            for b in bounds:
+                forward(*b)
         return out
+
+    def _workers(self, rows: int) -> int:
+        """Worker threads for a forward pass over ``rows`` seeds: torch's thread count, one
+        per ``MIN_ROWS_PER_WORKER`` rows at most."""
+        threads = self.num_threads or torch.get_num_threads()
+        return max(1, min(int(threads), rows // MIN_ROWS_PER_WORKER))
 
     def _predict_rows(self, feats, needed, batch_size: int) -> np.ndarray:
         """The angle-shared model on the needed (seed, angle) rows only."""

@@ -177,3 +177,21 @@ def test_refuses_truncated_weights(saved):
     (saved / WEIGHTS_FILE).write_bytes(data[: len(data) // 2])
     with pytest.raises(CheckpointError):
         load_checkpoint(saved, "inspire", A, D, C)
+
+
+@pytest.mark.parametrize("kind", ["representation", "points"])
+def test_worker_threads_do_not_change_the_probabilities(kind):
+    # A forward pass splits its rows over single-threaded workers; rows are independent.
+    from multigrasp.models.decision import model_class
+
+    torch.manual_seed(0)
+    model = model_class(kind)(12, 5, 16, 64).eval()
+    rng = np.random.default_rng(0)
+    shape = (300, 12, 5, 2) if kind == "representation" else (300, 128, 3)
+    x = rng.random(shape).astype(np.float32)
+    one = DecisionPolicy(model, {"hand": "h"}, num_threads=1).predict(x)
+    for threads, batch in ((2, 4096), (3, 4096), (2, 100)):
+        policy = DecisionPolicy(model, {"hand": "h"}, num_threads=threads)
+        assert policy._workers(len(x)) == threads
+        np.testing.assert_array_equal(policy.predict(x, batch_size=batch), one)
+    assert DecisionPolicy(model, {"hand": "h"}, num_threads=2)._workers(100) == 1
