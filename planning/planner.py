@@ -49,6 +49,7 @@ from multigrasp.planning.pruning import (
     model_rows,
     score_ceiling,
 )
+from multigrasp.planning.threads import single_threaded_blas
 
 Mode = Literal["exploit", "explore"]
 #: Relative score given up per depth index short of the deepest under the antipodal prior:
@@ -218,6 +219,10 @@ class Planner:
         """Plan grasps on one cloud. points: (N,3) metres, camera frame; colors (N,3) are
         accepted for API symmetry and unused by the analytic representation. See PlanOptions.
         """
+        with single_threaded_blas():
+            return self._plan(points, colors, **kwargs)
+
+    def _plan(self, points, colors=None, **kwargs) -> PlanResult:
         opts = PlanOptions(**kwargs)
         opts.validate()
         timing: dict[str, float] = {}
