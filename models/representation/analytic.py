@@ -154,9 +154,14 @@ def contact_friction(
         yn, zn = y[near], z[near]
         bins = np.floor((zn - z[c]) / OUTLINE_BIN).astype(np.int64)
         order = np.lexsort((-yn, bins))  # per band, the farthest point first
-        first = np.r_[True, np.diff(bins[order]) != 0]
+        sorted_bins = bins[order]
+        first = np.concatenate([[True], sorted_bins[1:] != sorted_bins[:-1]])
         if first.sum() >= OUTLINE_MIN_BINS:
-            mu[i] = abs(np.polyfit(zn[order][first], yn[order][first], 1)[0])
+            # least-squares slope of the outline (what np.polyfit(z, y, 1) fits, in closed
+            # form: the points lie in at least OUTLINE_MIN_BINS bands of z, so var(z) > 0)
+            zo, yo = zn[order][first], yn[order][first]
+            dz = zo - zo.mean()
+            mu[i] = abs(float(dz @ (yo - yo.mean())) / float(dz @ dz))
     return mu
 
 
