@@ -4,12 +4,16 @@ Scenes are synthetic clutter (sim.scenes) rendered by the overhead D415-like cam
 640×480 (~300k points); the 20k and 100k rows are random subsets of the same clouds. Rows ask
 for the default top_k 10; the last asks for 100, which the first collision pass cannot fill,
 so the second pass over the seeds' next cells runs (its candidates count as checked).
+Total CPU is the process's CPU time over the plan (all threads): on a shared machine the
+wall time waits for cores that others hold, the CPU time much less. The load average at the
+start and the end is printed under the table.
 Usage: python bench/plan_latency.py [--scenes 3] [--repeats 5]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -36,10 +40,11 @@ def main() -> None:
         clouds.append(scene.render(np.random.default_rng(s)))
     planner = Planner()
     planner.plan(clouds[0].points, seed=0)  # warm-up: imports, thread pools, caches
+    load_start = os.getloadavg()[0]
     rows = []
     cases = [(n, c, 10) for n in (20_000, 100_000, 300_000) for c in (100, 500, 2000)]
     for n_points, n_cand, top_k in [*cases, (300_000, 500, 100)]:
-        samples: dict[str, list[float]] = {k: [] for k in STAGES + ["total"]}
+        samples: dict[str, list[float]] = {k: [] for k in STAGES + ["total", "cpu"]}
         n_grasps, n_checked = [], []
         for i, sc in enumerate(clouds):
             rng = np.random.default_rng(i)
@@ -50,12 +55,13 @@ def main() -> None:
             # the points, so a 2000-candidate row really checks 2000 candidates.
             per_seed = max(1, -(-2 * n_cand // 1024))
             for r in range(args.repeats):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 res = planner.plan(
                     pts, max_candidates=n_cand, candidates_per_seed=per_seed, seed=r,
                     top_k=top_k,
                 )  # fmt: skip
                 wall = (time.perf_counter() - t0) * 1000
+                samples["cpu"].append((time.process_time() - c0) * 1000)
                 for k in STAGES:
                     samples[k].append(res.timing_ms.get(k, 0.0))
                 samples["total"].append(wall)
@@ -66,16 +72,17 @@ def main() -> None:
         rows.append(
             [f"{n_points // 1000}k", top_k, f"{n_cand} ({np.mean(n_checked):.0f})"]
             + [med[k] for k in STAGES]
-            + [med["total"], p90, float(np.mean(n_grasps))]
+            + [med["total"], p90, med["cpu"], float(np.mean(n_grasps))]
         )
         print(rows[-1], flush=True)
     header = ["points", "top_k", "candidates (checked)"] + [f"{k} ms" for k in STAGES]
-    header += ["total median ms", "total p90 ms", "grasps returned"]
+    header += ["total median ms", "total p90 ms", "total CPU ms", "grasps returned"]
     body = table(header, rows)
     body += (
         f"\n\nMedians over {args.scenes} scenes × {args.repeats} runs (stage medians are "
         f"per stage, so they need not add up to the total). Peak RSS of the whole "
-        f"benchmark process: {peak_rss_mb():.0f} MiB."
+        f"benchmark process: {peak_rss_mb():.0f} MiB. Load average (1 min) at the start "
+        f"{load_start:.1f}, at the end {os.getloadavg()[0]:.1f}, on {os.cpu_count()} cores."
     )
     write_section("plan_latency", body)
 

@@ -213,7 +213,8 @@ def posed_spheres(hand, q: np.ndarray, wrist: np.ndarray) -> tuple[np.ndarray, n
     """The hand's sphere cover at postures q (K,J) and wrist poses (K,4,4): centres (K,S,3),
     radii (S,), cloud frame."""
     c, r = _per_posture(hand.sphere_cover, q, posed=(0,))
-    centers = np.einsum("kij,ksj->ksi", wrist[:, :3, :3], c) + wrist[:, None, :3, 3]
+    # a stacked matmul is ~4x faster than the equivalent einsum (same products, float64)
+    centers = c @ wrist[:, :3, :3].transpose(0, 2, 1) + wrist[:, None, :3, 3]
     return centers.astype(np.float32), np.asarray(r, np.float32)
 
 
