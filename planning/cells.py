@@ -14,6 +14,7 @@ from multigrasp.hands.hand import Hand
 from multigrasp.models.features import model_inputs, needs_points, seed_neighbourhoods
 from multigrasp.models.representation.base import Representation, grasp_rotation
 from multigrasp.planning.preprocess import SceneCloud
+from multigrasp.planning.pruning import approach_test, model_rows
 
 #: Relative score given up per depth index short of the deepest under the antipodal prior:
 #: a tie-break, far below any real score step, that keeps scores in [0, 1].
@@ -25,12 +26,7 @@ def in_approach_cone(scene: SceneCloud, rep: Representation, max_angle: float) -
     gravity when the camera pose is known) or, without a pose, of the camera's viewing ray:
     the directions an arm above the scene reaches without dragging its wrist over the table.
     """
-    if scene.up is not None:
-        ref = np.broadcast_to(-scene.up.astype(np.float32), rep.points.shape)
-    else:
-        ray = rep.points - scene.camera_position
-        ref = ray / np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-9)
-    return np.einsum("ij,ij->i", rep.views, ref) >= np.cos(max_angle) - 1e-6
+    return approach_test(scene.up, scene.camera_position, max_angle)(rep.points, rep.views)
 
 
 def valid_cells(
@@ -47,18 +43,26 @@ def valid_cells(
 
 
 def ranked_cells(
-    rep: Representation, hand: Hand, valid: np.ndarray, decision, raw_points: np.ndarray
+    rep: Representation,
+    hand: Hand,
+    valid: np.ndarray,
+    decision,
+    raw_points: np.ndarray,
+    ceiling: np.ndarray | None = None,
+    tau: float = 0.0,
 ) -> np.ndarray:
     """(M,A,D,C) exploit scores of the ``valid`` cells: the decision model's success
     probability, or without a model the antipodal prior (``type_prior``); 0 elsewhere.
     raw_points (R,3): the observed cloud, for a decision model that reads raw neighbourhoods
-    (the shipped Inspire model) instead of the representation."""
+    (the shipped Inspire model) instead of the representation. ceiling (M,A,D), tau: the
+    ranking's score bound and cut (``pruning.model_rows``): the model runs only on the rows
+    whose cells can reach tau (the others are left 0, which the cut would make them)."""
     M, A, D = rep.scores.shape
     C = len(hand.grasp_types)
     if M == 0:
         return np.zeros((0, A, D, C), np.float32)
     if decision is not None:
-        needed = valid.any(axis=(2, 3))  # (M,A): rows of cells the ranking can use
+        needed = model_rows(valid, ceiling, tau)  # (M,A): rows of cells the ranking can use
         rows = np.flatnonzero(needed.any(axis=1))  # seeds worth a forward pass
         score = np.zeros((M, A, D, C), np.float32)
         if len(rows):

@@ -7,6 +7,7 @@ stage's. Everything is in the cloud (camera) frame, metres, until the ``frame`` 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -67,7 +68,7 @@ class PlanContext:
     timing: dict[str, float] = field(default_factory=dict)
     counts: dict[str, Any] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
-    _centroids: np.ndarray | None = field(default=None, repr=False)
+    _memo: dict[str, Any] = field(default_factory=dict, repr=False)
 
     def count(self, name: str, value: Any) -> None:
         """Record a count for the diagnostics (plain Python numbers only)."""
@@ -76,11 +77,15 @@ class PlanContext:
     def add_count(self, name: str, value: int) -> None:
         self.counts[name] = int(self.counts.get(name, 0)) + int(value)
 
+    def memo(self, key: str, compute: Callable[[], Any]) -> Any:
+        """``compute()``, once per plan: what several stages derive from the same inputs."""
+        if key not in self._memo:
+            self._memo[key] = compute()
+        return self._memo[key]
+
     def seed_centroids(self) -> np.ndarray:
         """(M,3) centroid of each seed's object segment (``ranking.segment_centroids``),
         computed once for the scorers that need it (the parts share the seeds)."""
-        if self._centroids is None:
-            from multigrasp.planning.ranking import segment_centroids
+        from multigrasp.planning.ranking import segment_centroids
 
-            self._centroids = segment_centroids(self.scene, self.parts[0].rep.seed_index)
-        return self._centroids
+        return self.memo("centroids", lambda: segment_centroids(self.scene, self.seeds))

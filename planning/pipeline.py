@@ -53,11 +53,21 @@ from multigrasp.planning.stages.representation import Represent
 from multigrasp.planning.stages.second_pass import SecondPass
 from multigrasp.planning.stages.seeds import Seeds
 from multigrasp.planning.stages.verification import Verify
+from multigrasp.planning.threads import single_threaded_blas
 
 
-def exploit_stages(collision_check: bool = True) -> list[Stage]:
-    """The exploit list: every ranking term in its place (each still obeys its option)."""
-    head: list[Stage] = [Preprocess(), Seeds(), Represent(), Decide(), Rank(), Candidates()]
+def exploit_stages(collision_check: bool = True, prune: bool = True) -> list[Stage]:
+    """The exploit list: every ranking term in its place (each still obeys its option).
+    ``prune``: the representation and the model skip what the ranking's weights and cut would
+    zero anyway (``planning.pruning``: exact bounds, the same plans, less work)."""
+    head: list[Stage] = [
+        Preprocess(),
+        Seeds(),
+        Represent(prune=prune),
+        Decide(prune=prune),
+        Rank(),
+        Candidates(),
+    ]
     if not collision_check:
         return [*head, NMS(), ContactWidth(), ToFrame()]
     collide, verify = Collide(), Verify()
@@ -200,7 +210,8 @@ class Planner:
         accepted for API symmetry and unused by the analytic representation. Keyword
         arguments: the fields of :class:`~multigrasp.planning.options.PlanOptions`."""
         ctx = self.context(points, colors, **kwargs)
-        self.run(ctx, self.stages(ctx.options))
+        with single_threaded_blas():  # tiny BLAS products pay for a thread pool's wake-ups
+            self.run(ctx, self.stages(ctx.options))
         timing = dict(ctx.timing)
         timing["total"] = float(sum(timing.values()))
         ctx.count("returned", len(ctx.grasps))

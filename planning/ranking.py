@@ -78,15 +78,18 @@ class LeverArmWeight:
     def active(self, ctx: PlanContext) -> bool:
         return ctx.options.centroid_scale > 0
 
-    def weight(self, ctx: PlanContext, part: Part) -> np.ndarray:
-        """(M,1,1,1) float32 (the parts share the seeds)."""
-        w = centroid_weight(
-            ctx.scene,
-            ctx.parts[0].rep.seed_index,
-            ctx.options.centroid_scale,
-            centroids=ctx.seed_centroids(),
+    def seed_weight(self, ctx: PlanContext) -> np.ndarray:
+        """(M,) float32 per seed (the parts share the seeds), computed once per plan."""
+        return ctx.memo(
+            self.name,
+            lambda: centroid_weight(
+                ctx.scene, ctx.seeds, ctx.options.centroid_scale, centroids=ctx.seed_centroids()
+            ),
         )
-        return w[:, None, None, None]
+
+    def weight(self, ctx: PlanContext, part: Part) -> np.ndarray:
+        """(M,1,1,1) float32."""
+        return self.seed_weight(ctx)[:, None, None, None]
 
 
 @dataclass(frozen=True)
@@ -193,6 +196,14 @@ class SecondPass:
 #: Every term, in pipeline order (the docs' table, the tests' off-switch checks).
 TERMS = (AntipodalFloor, LeverArmWeight, AntipodalWeight, ConfidenceCut, ThumbSide,
          UnseenSpace, ContactCheck, SecondPass)  # fmt: skip
+
+
+def score_bound(ctx: PlanContext) -> tuple[float, np.ndarray | None]:
+    """(tau, seed weight): the confidence cut's threshold (0 when off) and the lever-arm
+    weight (M,) (None when off), the bounds ``planning.pruning`` skips work by."""
+    tau = CONFIDENCE_CUT.threshold(ctx) if CONFIDENCE_CUT.active(ctx) else 0.0
+    weight = LEVER_ARM_WEIGHT.seed_weight(ctx) if LEVER_ARM_WEIGHT.active(ctx) else None
+    return tau, weight
 
 
 # ----------------------------------------------------------------------------- functions

@@ -162,6 +162,11 @@ def _funnel(result: PlanResult) -> list[dict]:
     rows = [
         ("seeds", "grasp points sampled on object surfaces (off the support plane)"),
         (
+            "cut_pruned_seeds",
+            "of them were not represented: their lever-arm weight alone keeps every cell "
+            f"below the confidence cut (min_score {_cut(result)})",
+        ),
+        (
             "seeds_feasible",
             "of them have a parallel grasp the hand can close (contacts on both "
             "sides, within its width)",
@@ -201,12 +206,19 @@ def _funnel(result: PlanResult) -> list[dict]:
     return out
 
 
+def _cut(result: PlanResult) -> str:
+    """The confidence cut in force, as the diagnostics print it."""
+    return str(result.counts.get("min_score", ""))
+
+
 def _reason(result: PlanResult) -> str:
     """The first stage whose survivors ran out."""
     c = result.counts
     if c.get("seeds", 1) == 0:
         return "no object surface to grasp (every point is on the support plane or cropped)"
     if c.get("seeds_feasible", 1) == 0:
+        if c.get("cut_pruned_seeds", 0) > 0:
+            return f"the confidence cut (min_score {_cut(result)}) refused every cell"
         return "no grasp point has a parallel grasp the hand can close"
     if c.get("seeds_in_cone", 1) == 0:
         return "no grasp point can be approached within the approach cone"
@@ -214,7 +226,7 @@ def _reason(result: PlanResult) -> str:
     if scored == 0:
         return "no cell passed the hand's pre-shape table and the ranking's floor"
     if scored - c.get("cut_removed_seeds", 0) <= 0:
-        return f"the confidence cut (min_score {c.get('min_score')}) refused every cell"
+        return f"the confidence cut (min_score {_cut(result)}) refused every cell"
     if c.get("candidates", 1) == 0:
         return "no candidate grasp could be posed"
     if result.options is not None and not result.options.collision_check:

@@ -248,8 +248,9 @@ def test_a_cut_that_refuses_everything_says_so(planner: Planner, cloud):
     assert body["grasps"] == []
     d = {x["code"]: x for x in body["diagnostics"]}
     assert "confidence cut" in d["no_grasp"]["message"]
-    assert d["cut_removed_seeds"]["count"] == d["seeds_scored"]["count"] > 0
-    assert d["candidates"]["count"] == 0
+    # seeds the cut rules out before the representation (pruning) or after the ranking
+    removed = sum(d[k]["count"] for k in ("cut_pruned_seeds", "cut_removed_seeds") if k in d)
+    assert removed > 0 and d["candidates"]["count"] == 0
     assert all(isinstance(x["message"], str) and x["message"] for x in body["diagnostics"])
     schemas.PlanResponse.model_validate(body)
 

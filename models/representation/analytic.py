@@ -68,6 +68,7 @@ import torch
 from scipy.spatial import cKDTree
 
 from multigrasp.errors import InvalidCloudError
+from multigrasp.models.voxels import DENSE_VOXEL_LIMIT, column_max, column_min
 
 from .base import DEPTHS, Representation, grasp_angles, view_axes
 
@@ -153,9 +154,14 @@ def contact_friction(
         yn, zn = y[near], z[near]
         bins = np.floor((zn - z[c]) / OUTLINE_BIN).astype(np.int64)
         order = np.lexsort((-yn, bins))  # per band, the farthest point first
-        first = np.r_[True, np.diff(bins[order]) != 0]
+        sorted_bins = bins[order]
+        first = np.concatenate([[True], sorted_bins[1:] != sorted_bins[:-1]])
         if first.sum() >= OUTLINE_MIN_BINS:
-            mu[i] = abs(np.polyfit(zn[order][first], yn[order][first], 1)[0])
+            # least-squares slope of the outline (what np.polyfit(z, y, 1) fits, in closed
+            # form: the points lie in at least OUTLINE_MIN_BINS bands of z, so var(z) > 0)
+            zo, yo = zn[order][first], yn[order][first]
+            dz = zo - zo.mean()
+            mu[i] = abs(float(dz @ (yo - yo.mean())) / float(dz @ dz))
     return mu
 
 
@@ -179,11 +185,18 @@ def voxel_representatives(points: np.ndarray, voxel: float) -> np.ndarray:
         (P,) int64 indices into ``points``, sorted, the first point of each voxel.
     """
     cells = np.floor(points / voxel).astype(np.int64)
-    cells -= cells.min(axis=0)
-    dims = cells.max(axis=0) + 1
+    cells -= column_min(cells)
+    dims = column_max(cells) + 1
     keys = (cells[:, 0] * dims[1] + cells[:, 1]) * dims[2] + cells[:, 2]
-    _, first = np.unique(keys, return_index=True)
-    return np.sort(first)
+    n_cells = int(np.prod(dims))
+    if n_cells > DENSE_VOXEL_LIMIT:
+        _, first = np.unique(keys, return_index=True)
+        return np.sort(first)
+    # A camera cloud spans a bounded box: the first point per cell by one pass over a dense
+    # grid (linear time) instead of np.unique's stable sort; the same indices.
+    first = np.full(n_cells, len(points), np.int64)
+    np.minimum.at(first, keys, np.arange(len(points), dtype=np.int64))
+    return np.sort(first[first < len(points)])
 
 
 def perturbed_views(normals: np.ndarray, num_views: int, tilt: float) -> np.ndarray:
@@ -313,6 +326,8 @@ class AnalyticRepresentation:
         normals: np.ndarray,
         seed_index: np.ndarray,
         tree: cKDTree | None = None,
+        skip: np.ndarray | None = None,
+        approach_ok: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     ) -> Representation:
         """Representation of the seeds of a preprocessed cloud.
 
@@ -321,14 +336,57 @@ class AnalyticRepresentation:
             normals: (N,3) unit normals oriented towards the camera (outward).
             seed_index: (M,) int indices of the grasp points in ``points``.
             tree: optional ``cKDTree`` over ``points`` (used when ``neighbour_voxel`` is None).
+            skip: optional (M,) bool, seeds the caller has already ruled out: not computed.
+            approach_ok: optional test ``(seeds (M',3), views (M',3)) -> (M',) bool`` (float32
+                in, cloud frame) of the approaches the caller accepts; a seed none of whose
+                candidate views passes is not computed either (its best view would not pass).
 
         Returns:
             A :class:`Representation` with (M,A,D) scores and widths and the best view per seed.
+            A seed not computed (``skip``, ``approach_ok``) scores 0 with width 0 in every
+            cell (infeasible) and keeps its inward normal as its view.
 
         Raises:
             InvalidCloudError: malformed, empty or non-finite input, or seed indices out of range.
         """
         points, normals, seed_index = self._validate(points, normals, seed_index)
+        m = seed_index.shape[0]
+        if skip is not None:
+            skip = np.asarray(skip, bool)
+            if skip.shape != (m,):
+                raise ValueError(f"skip must be ({m},) bool, got {skip.shape}")
+        if m and approach_ok is not None:
+            views = perturbed_views(normals[seed_index], self.num_views, self.view_tilt)
+            seeds32 = points[seed_index]
+            reachable = np.zeros(m, bool)
+            for v in range(views.shape[1]):
+                reachable |= approach_ok(seeds32, views[:, v].astype(np.float32))
+            skip = ~reachable if skip is None else skip | ~reachable
+        if skip is None or not skip.any():
+            return self._represent(points, normals, seed_index, tree)
+        # Seeds are independent: computing a subset gives the same rows.
+        keep = np.flatnonzero(~skip)
+        part = self._represent(points, normals, seed_index[keep], tree)
+        a, d = self.num_angles, self.depths.shape[0]
+        scores = np.zeros((m, a, d), np.float32)
+        widths = np.zeros((m, a, d), np.float32)
+        views = perturbed_views(normals[seed_index], 1, self.view_tilt)[:, 0].astype(np.float32)
+        scores[keep], widths[keep], views[keep] = part.scores, part.widths, part.views
+        return Representation(
+            points=points[seed_index].astype(np.float32),
+            views=views,
+            scores=scores,
+            widths=widths,
+            angles=self.angles.copy(),
+            depths=self.depths.copy(),
+            seed_index=seed_index,
+            max_width=self.max_width,
+        )
+
+    def _represent(
+        self, points: np.ndarray, normals: np.ndarray, seed_index: np.ndarray, tree
+    ) -> Representation:
+        """:meth:`represent` of validated input, every seed computed."""
         m = seed_index.shape[0]
         a, d = self.num_angles, self.depths.shape[0]
         seeds = points[seed_index]

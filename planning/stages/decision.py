@@ -20,7 +20,13 @@ from multigrasp.planning.cells import (
     valid_cells,
 )
 from multigrasp.planning.context import PlanContext
-from multigrasp.planning.ranking import ANTIPODAL_FLOOR, AntipodalFloor
+from multigrasp.planning.pruning import score_ceiling
+from multigrasp.planning.ranking import (
+    ANTIPODAL_FLOOR,
+    ANTIPODAL_WEIGHT,
+    AntipodalFloor,
+    score_bound,
+)
 
 
 def _valid(ctx: PlanContext) -> list[np.ndarray]:
@@ -37,13 +43,18 @@ def _seeds_with_cells(scores: np.ndarray) -> int:
 
 
 class Decide:
+    """``prune``: the model runs only on rows whose cells the ranking's weights and cut can
+    leave above the cut (``planning.pruning``; exact, so the plan is the same)."""
+
     name = "decision"
 
-    def __init__(self, floor: AntipodalFloor | None = ANTIPODAL_FLOOR):
+    def __init__(self, floor: AntipodalFloor | None = ANTIPODAL_FLOOR, prune: bool = False):
         self.floor = floor
+        self.prune = prune
 
     def run(self, ctx: PlanContext) -> None:
         floor = self.floor if self.floor is not None and self.floor.active(ctx) else None
+        tau, weight = score_bound(ctx) if self.prune else (0.0, None)
         scores = []
         for part, valid in zip(ctx.parts, _valid(ctx), strict=True):
             if len(part.rep) and floor is not None:
@@ -51,8 +62,18 @@ class Decide:
                 valid &= floor.mask(ctx, part.rep)
                 if part is ctx.parts[0]:
                     ctx.count("floor_removed_seeds", before - _seeds_with_cells(valid))
+            ceiling = None
+            if tau > 0:
+                aw = (
+                    ANTIPODAL_WEIGHT.weight(ctx, part)[..., 0]
+                    if ANTIPODAL_WEIGHT.active(ctx)
+                    else None
+                )
+                ceiling = score_ceiling(weight, aw, part.rep.scores.shape)
             scores.append(
-                ranked_cells(part.rep, ctx.hand, valid, ctx.decision, ctx.scene.raw_points)
+                ranked_cells(
+                    part.rep, ctx.hand, valid, ctx.decision, ctx.scene.raw_points, ceiling, tau
+                )
             )
         ctx.scores = scores
         ctx.count("seeds_scored", _seeds_with_cells(scores[0]))
