@@ -38,38 +38,42 @@ def geometry_list(prim: dict[str, np.ndarray], k: int) -> list[dict]:
     return out
 
 
+def grasp_dict(hand, g, k: int, prim: dict[str, np.ndarray] | None = None) -> dict:
+    """Row k of a GraspArray ``g`` as the API's grasp object (rank k + 1), in g's frame;
+    ``prim``: the rows' posed collision primitives, to include as ``geometry``."""
+    R, t = g.rotation[k], g.translation[k]
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, t
+    item = {
+        "rank": k + 1,
+        "score": round(float(g.score[k]), 6),
+        "antipodal_score": round(float(g.antipodal_score[k]), 6),
+        "grasp_type": hand.grasp_types[int(g.type_index[k])].name,
+        "grasp_type_index": int(g.type_index[k]),
+        "angle_index": int(g.angle_index[k]),
+        "depth_index": int(g.depth_index[k]),
+        "width": round(float(g.width[k]), 6),
+        "depth": round(float(g.depth[k]), 6),
+        "grasp_pose": pose_dict(T),
+        "hand_pose": pose_dict(g.wrist[k]),
+        "pregrasp_hand_pose": pose_dict(g.pregrasp[k]),
+        "posture": {
+            "preshape": posture_dict(hand, g.q_preshape[k]),
+            "grasp": posture_dict(hand, g.q_grasp[k]),
+        },
+        "collision_free": bool(g.collision_free[k]),
+        "representation": np.round(g.features[k].astype(np.float64), 4).tolist(),
+    }
+    if prim is not None:
+        item["geometry"] = geometry_list(prim, k)
+    return item
+
+
 def plan_response(result: PlanResult, include_geometry: bool = False) -> dict:
     """The JSON-ready body: request_id, hand, grasps, timing_ms, models."""
     g, hand = result.grasps, result.hand
     prim = posed_primitives(hand, g.q_preshape, g.wrist) if include_geometry and len(g) else None
-    grasps = []
-    for k in range(len(g)):
-        R, t = g.rotation[k], g.translation[k]
-        T = np.eye(4)
-        T[:3, :3], T[:3, 3] = R, t
-        item = {
-            "rank": k + 1,
-            "score": round(float(g.score[k]), 6),
-            "antipodal_score": round(float(g.antipodal_score[k]), 6),
-            "grasp_type": hand.grasp_types[int(g.type_index[k])].name,
-            "grasp_type_index": int(g.type_index[k]),
-            "angle_index": int(g.angle_index[k]),
-            "depth_index": int(g.depth_index[k]),
-            "width": round(float(g.width[k]), 6),
-            "depth": round(float(g.depth[k]), 6),
-            "grasp_pose": pose_dict(T),
-            "hand_pose": pose_dict(g.wrist[k]),
-            "pregrasp_hand_pose": pose_dict(g.pregrasp[k]),
-            "posture": {
-                "preshape": posture_dict(hand, g.q_preshape[k]),
-                "grasp": posture_dict(hand, g.q_grasp[k]),
-            },
-            "collision_free": bool(g.collision_free[k]),
-            "representation": np.round(g.features[k].astype(np.float64), 4).tolist(),
-        }
-        if prim is not None:
-            item["geometry"] = geometry_list(prim, k)
-        grasps.append(item)
+    grasps = [grasp_dict(hand, g, k, prim) for k in range(len(g))]
     return {
         "request_id": result.request_id,
         "hand": hand.name,
