@@ -734,6 +734,8 @@ _DOC_MODELS = (
     schemas.PlanOptionsIn,
     schemas.PlanMultipart,
     schemas.TrialIn,
+    schemas.TrackCreate,
+    schemas.TrackUpdateIn,
     schemas.Problem,
 )
 
@@ -801,6 +803,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     _install_error_handlers(app)
     _add_probes(app)
     app.include_router(build_router())
+    from multigrasp.service.tracks import build_tracks_router  # it imports this module
+
+    app.include_router(build_tracks_router())
     app.add_middleware(_MetricsMiddleware, metrics=metrics)
     app.openapi = lambda: build_openapi(app)
     return app

@@ -337,3 +337,48 @@ class Problem(BaseModel):
     status: int
     detail: str
     code: str
+
+
+# ------------------------------------------------------------------------------------- tracks
+class TargetIn(_Request):
+    """Where the tracked grasp should be: the plan's grasp nearest this point."""
+
+    point: Vec3 = Field(description="m, in the request's frame (world with frame: world)")
+
+
+class TrackCreate(_Request):
+    """``POST /v1/tracks``: plan on the first frame and start tracking one grasp."""
+
+    cloud: CloudIn
+    hand: str | dict[str, Any] = Field(
+        "inspire", description="a shipped profile name (GET /v1/hands) or an inline profile"
+    )
+    camera_pose: Matrix4 | None = Field(
+        None, description="4×4 rigid camera→world transform (row-major) of this frame"
+    )
+    workspace: WorkspaceIn | None = None
+    target: TargetIn | None = Field(None, description="default: the best grasp")
+    frame: Literal["camera", "world"] = Field(
+        "camera", description="frame of every returned pose (world needs camera_pose)"
+    )
+
+
+class TrackUpdateIn(_Request):
+    """``POST /v1/tracks/{track_id}``: the next frame (with a moving camera, its pose)."""
+
+    cloud: CloudIn
+    camera_pose: Matrix4 | None = Field(
+        None, description="4×4 camera→world of this frame; default: the last one given"
+    )
+
+
+class TrackCreated(BaseModel):
+    track_id: str
+    grasp: GraspOut
+
+
+class TrackUpdateOut(BaseModel):
+    grasp: GraspOut = Field(description="the tracked grasp now (the prediction when lost)")
+    similarity: float = Field(ge=0.0, le=1.0, description="of the associated representation")
+    lost: bool = Field(description="nothing similar near the predicted grasp")
+    motion: Matrix4 = Field(description="4×4 world-frame motion of the target since last frame")

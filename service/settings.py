@@ -45,6 +45,12 @@ class Settings(BaseSettings):
     )
     log_level: Literal["critical", "error", "warning", "info", "debug"] = "info"
     retry_after_s: int = Field(1, ge=1, description="Retry-After (s) sent with a 503 pool-full")
+    track_ttl_s: float = Field(
+        30.0, gt=0, le=86_400, description="a track idle this long (s) expires (404 after)"
+    )
+    max_tracks: int = Field(
+        16, ge=1, le=10_000, description="tracks held at once per process (then 503)"
+    )
     preload_hands: list[str] | None = Field(
         None, description="hands (and their models) loaded at start-up; default: all shipped"
     )
