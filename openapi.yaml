@@ -350,6 +350,181 @@ paths:
             text/plain: {}
       security:
       - HTTPBearer: []
+  /v1/tracks:
+    post:
+      tags:
+      - tracking
+      summary: Create Track
+      description: 'Plan on the first frame and track its best grasp (or the one nearest
+
+        ``target.point``); the grasp comes back in ``frame`` (camera unless ``world``).'
+      operationId: create_track
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/TrackCreate'
+        required: true
+      responses:
+        '201':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TrackCreated'
+        '400':
+          description: Bad Request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '401':
+          description: Unauthorized
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not Found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '413':
+          description: Request Entity Too Large
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '415':
+          description: Unsupported Media Type
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Unprocessable Entity
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '503':
+          description: Service Unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+      security:
+      - HTTPBearer: []
+  /v1/tracks/{track_id}:
+    post:
+      tags:
+      - tracking
+      summary: Update Track
+      description: 'Follow the track into the next frame: ``{grasp, similarity, lost, motion}``. With
+
+        a moving camera send every frame''s ``camera_pose``.'
+      operationId: update_track
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: track_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Track Id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TrackUpdateOut'
+        '400':
+          description: Bad Request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '401':
+          description: Unauthorized
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not Found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '413':
+          description: Request Entity Too Large
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '415':
+          description: Unsupported Media Type
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Unprocessable Entity
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '503':
+          description: Service Unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/TrackUpdateIn'
+    delete:
+      tags:
+      - tracking
+      summary: Delete Track
+      description: Forget a track (its place in the table is free at once).
+      operationId: delete_track
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: track_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Track Id
+      responses:
+        '204':
+          description: Successful Response
+        '401':
+          description: Unauthorized
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not Found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
 components:
   schemas:
     BoxOut:
@@ -606,6 +781,15 @@ components:
       - fingers
       - wrap
       title: GraspTypeOut
+    HTTPValidationError:
+      properties:
+        detail:
+          items:
+            $ref: '#/components/schemas/ValidationError'
+          type: array
+          title: Detail
+      type: object
+      title: HTTPValidationError
     HandDetail:
       properties:
         name:
@@ -1263,6 +1447,145 @@ components:
       - num_angles
       - depths
       title: RepresentationInfo
+    TargetIn:
+      additionalProperties: false
+      description: 'Where the tracked grasp should be: the plan''s grasp nearest this point.'
+      properties:
+        point:
+          description: 'm, in the request''s frame (world with frame: world)'
+          items:
+            type: number
+          maxItems: 3
+          minItems: 3
+          title: Point
+          type: array
+      required:
+      - point
+      title: TargetIn
+      type: object
+    TrackCreate:
+      additionalProperties: false
+      description: '``POST /v1/tracks``: plan on the first frame and start tracking one grasp.'
+      properties:
+        cloud:
+          $ref: '#/components/schemas/CloudIn'
+        hand:
+          anyOf:
+          - type: string
+          - additionalProperties: true
+            type: object
+          default: inspire
+          description: a shipped profile name (GET /v1/hands) or an inline profile
+          title: Hand
+        camera_pose:
+          anyOf:
+          - items:
+              items:
+                type: number
+              maxItems: 4
+              minItems: 4
+              type: array
+            maxItems: 4
+            minItems: 4
+            type: array
+          - type: 'null'
+          default: null
+          description: 4×4 rigid camera→world transform (row-major) of this frame
+          title: Camera Pose
+        workspace:
+          anyOf:
+          - $ref: '#/components/schemas/WorkspaceIn'
+          - type: 'null'
+          default: null
+        target:
+          anyOf:
+          - $ref: '#/components/schemas/TargetIn'
+          - type: 'null'
+          default: null
+          description: 'default: the best grasp'
+        frame:
+          default: camera
+          description: frame of every returned pose (world needs camera_pose)
+          enum:
+          - camera
+          - world
+          title: Frame
+          type: string
+      required:
+      - cloud
+      title: TrackCreate
+      type: object
+    TrackCreated:
+      properties:
+        track_id:
+          type: string
+          title: Track Id
+        grasp:
+          $ref: '#/components/schemas/GraspOut'
+      type: object
+      required:
+      - track_id
+      - grasp
+      title: TrackCreated
+    TrackUpdateIn:
+      additionalProperties: false
+      description: '``POST /v1/tracks/{track_id}``: the next frame (with a moving camera, its pose).'
+      properties:
+        cloud:
+          $ref: '#/components/schemas/CloudIn'
+        camera_pose:
+          anyOf:
+          - items:
+              items:
+                type: number
+              maxItems: 4
+              minItems: 4
+              type: array
+            maxItems: 4
+            minItems: 4
+            type: array
+          - type: 'null'
+          default: null
+          description: '4×4 camera→world of this frame; default: the last one given'
+          title: Camera Pose
+      required:
+      - cloud
+      title: TrackUpdateIn
+      type: object
+    TrackUpdateOut:
+      properties:
+        grasp:
+          $ref: '#/components/schemas/GraspOut'
+          description: the tracked grasp now (the prediction when lost)
+        similarity:
+          type: number
+          maximum: 1.0
+          minimum: 0.0
+          title: Similarity
+          description: of the associated representation
+        lost:
+          type: boolean
+          title: Lost
+          description: nothing similar near the predicted grasp
+        motion:
+          items:
+            items:
+              type: number
+            type: array
+            maxItems: 4
+            minItems: 4
+          type: array
+          maxItems: 4
+          minItems: 4
+          title: Motion
+          description: 4×4 world-frame motion of the target since last frame
+      type: object
+      required:
+      - grasp
+      - similarity
+      - lost
+      - motion
+      title: TrackUpdateOut
     TrialIn:
       additionalProperties: false
       description: One executed grasp and its outcome (DESIGN §12); the indices come from the grasp.
@@ -1490,6 +1813,32 @@ components:
       - hand
       - count
       title: TrialOut
+    ValidationError:
+      properties:
+        loc:
+          items:
+            anyOf:
+            - type: string
+            - type: integer
+          type: array
+          title: Location
+        msg:
+          type: string
+          title: Message
+        type:
+          type: string
+          title: Error Type
+        input:
+          title: Input
+        ctx:
+          type: object
+          title: Context
+      type: object
+      required:
+      - loc
+      - msg
+      - type
+      title: ValidationError
     WorkspaceIn:
       additionalProperties: false
       description: 'An axis-aligned box (m): world frame when ``camera_pose`` is given, else cloud frame.'

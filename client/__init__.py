@@ -6,13 +6,14 @@
 """
 
 from ._builder import RequestBuilder, RetryPolicy, encode_points
-from ._client import AsyncGraspClient, GraspClient
+from ._client import AsyncGraspClient, AsyncTrack, GraspClient, Track
 from .errors import ApiError, MultigraspClientError, TimeoutError, TransportError
-from .types import Grasp, GraspSet, HandSummary, Pose, Posture, TrialReceipt
+from .types import Grasp, GraspSet, HandSummary, Pose, Posture, TrackUpdate, TrialReceipt
 
 __all__ = [
     "ApiError",
     "AsyncGraspClient",
+    "AsyncTrack",
     "Grasp",
     "GraspClient",
     "GraspSet",
@@ -23,6 +24,8 @@ __all__ = [
     "RequestBuilder",
     "RetryPolicy",
     "TimeoutError",
+    "Track",
+    "TrackUpdate",
     "TransportError",
     "TrialReceipt",
     "encode_points",

@@ -138,6 +138,45 @@ class RequestBuilder:
             body["request_id"] = grasp.request_id
         return RequestSpec("POST", "/v1/trials", body)
 
+    def track(
+        self,
+        points,
+        *,
+        hand: str | dict = "inspire",
+        camera_pose=None,
+        workspace=None,
+        target=None,
+        frame: str | None = None,
+    ) -> RequestSpec:
+        """``POST /v1/tracks``: points (N,3) m (camera frame) of the first frame; camera_pose
+        (4,4) camera→world; workspace {"min", "max"} or a (min, max) pair; target (3,) a point
+        to grasp near (in ``frame``); frame "camera" (default) or "world"."""
+        body: dict[str, Any] = {"cloud": {"points_b64": encode_points(points)}, "hand": hand}
+        if camera_pose is not None:
+            body["camera_pose"] = _listify(np.asarray(camera_pose, np.float64))
+        if workspace is not None:
+            if not isinstance(workspace, dict):
+                lo, hi = workspace
+                workspace = {"min": _listify(np.asarray(lo)), "max": _listify(np.asarray(hi))}
+            body["workspace"] = workspace
+        if target is not None:
+            body["target"] = {"point": _listify(np.asarray(target, np.float64).reshape(3))}
+        if frame is not None:
+            body["frame"] = frame
+        return RequestSpec("POST", "/v1/tracks", body)
+
+    def track_update(self, track_id: str, points, camera_pose=None) -> RequestSpec:
+        """``POST /v1/tracks/{id}``: the next frame's points (N,3) m and, with a moving
+        camera, its pose (4,4)."""
+        body: dict[str, Any] = {"cloud": {"points_b64": encode_points(points)}}
+        if camera_pose is not None:
+            body["camera_pose"] = _listify(np.asarray(camera_pose, np.float64))
+        return RequestSpec("POST", f"/v1/tracks/{track_id}", body)
+
+    def track_close(self, track_id: str) -> RequestSpec:
+        """``DELETE /v1/tracks/{id}``."""
+        return RequestSpec("DELETE", f"/v1/tracks/{track_id}")
+
     def get(self, path: str) -> RequestSpec:
         return RequestSpec("GET", path)
 
@@ -150,9 +189,9 @@ class RequestBuilder:
 
     @staticmethod
     def decode(response: httpx.Response) -> Any:
-        """The JSON body of a 2xx answer, or ApiError from its problem+json."""
+        """The JSON body of a 2xx answer (None for 204), or ApiError from its problem+json."""
         if response.is_success:
-            return response.json()
+            return None if response.status_code == 204 else response.json()
         try:
             body = response.json()
         except ValueError:

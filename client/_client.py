@@ -10,7 +10,7 @@ import httpx
 
 from ._builder import DEFAULT_TIMEOUT, RequestBuilder, RequestSpec, RetryPolicy
 from .errors import TimeoutError, TransportError
-from .types import Grasp, GraspSet, HandSummary, TrialReceipt
+from .types import Grasp, GraspSet, HandSummary, TrackUpdate, TrialReceipt
 
 DEFAULT_URL = "http://127.0.0.1:8080"
 
@@ -19,6 +19,80 @@ def _transport_error(exc: httpx.TransportError) -> TransportError:
     if isinstance(exc, httpx.TimeoutException):
         return TimeoutError(f"request timed out: {exc!r}")
     return TransportError(f"no answer from the service: {exc!r}")
+
+
+def _track_grasp(body: dict[str, Any], hand: str) -> Grasp:
+    return Grasp.model_validate({**body, "hand": hand})
+
+
+class Track:
+    """A grasp tracked by the service (``GraspClient.track``); a context manager that
+    deletes the track on exit.
+
+    Attributes: ``id``; ``grasp``, the tracked grasp (the first frame's, then each update's);
+    ``last``, the last :class:`TrackUpdate` (None before the first).
+    """
+
+    def __init__(self, client: GraspClient, body: dict[str, Any], hand: str):
+        self._client = client
+        self.id: str = body["track_id"]
+        self.hand = hand
+        self.grasp = _track_grasp(body["grasp"], hand)
+        self.last: TrackUpdate | None = None
+        self.closed = False
+
+    def update(self, points, camera_pose=None) -> TrackUpdate:
+        """Follow the grasp into the next frame: points (N,3) m in its camera frame, and with
+        a moving camera its pose (4,4) camera→world."""
+        spec = self._client._builder.track_update(self.id, points, camera_pose)
+        body = self._client._send(spec)
+        body["grasp"] = {**body["grasp"], "hand": self.hand}
+        self.last = TrackUpdate.model_validate(body)
+        self.grasp = self.last.grasp
+        return self.last
+
+    def close(self) -> None:
+        """Delete the track on the service (again: a no-op)."""
+        if not self.closed:
+            self.closed = True
+            self._client._send(self._client._builder.track_close(self.id))
+
+    def __enter__(self) -> Track:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class AsyncTrack:
+    """The asyncio twin of :class:`Track` (``AsyncGraspClient.track``); ``async with``."""
+
+    def __init__(self, client: AsyncGraspClient, body: dict[str, Any], hand: str):
+        self._client = client
+        self.id: str = body["track_id"]
+        self.hand = hand
+        self.grasp = _track_grasp(body["grasp"], hand)
+        self.last: TrackUpdate | None = None
+        self.closed = False
+
+    async def update(self, points, camera_pose=None) -> TrackUpdate:
+        spec = self._client._builder.track_update(self.id, points, camera_pose)
+        body = await self._client._send(spec)
+        body["grasp"] = {**body["grasp"], "hand": self.hand}
+        self.last = TrackUpdate.model_validate(body)
+        self.grasp = self.last.grasp
+        return self.last
+
+    async def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            await self._client._send(self._client._builder.track_close(self.id))
+
+    async def __aenter__(self) -> AsyncTrack:
+        return self
+
+    async def __aexit__(self, *exc) -> None:
+        await self.close()
 
 
 class GraspClient:
@@ -82,6 +156,12 @@ class GraspClient:
         return TrialReceipt.model_validate(
             self._send(self._builder.record_trial(grasp, success, **kwargs))
         )
+
+    def track(self, points, *, hand: str | dict = "inspire", **options) -> Track:
+        """Start tracking the best grasp of a first frame (points (N,3) m, camera frame);
+        options camera_pose, workspace, target, frame as :meth:`RequestBuilder.track`."""
+        body = self._send(self._builder.track(points, hand=hand, **options))
+        return Track(self, body, hand if isinstance(hand, str) else str(hand.get("name", "")))
 
     def hands(self) -> list[HandSummary]:
         return [HandSummary.model_validate(h) for h in self._send(self._builder.get("/v1/hands"))]
@@ -157,6 +237,10 @@ class AsyncGraspClient:
     async def record_trial(self, grasp: Grasp, success: bool, **kwargs) -> TrialReceipt:
         body = await self._send(self._builder.record_trial(grasp, success, **kwargs))
         return TrialReceipt.model_validate(body)
+
+    async def track(self, points, *, hand: str | dict = "inspire", **options) -> AsyncTrack:
+        body = await self._send(self._builder.track(points, hand=hand, **options))
+        return AsyncTrack(self, body, hand if isinstance(hand, str) else str(hand.get("name", "")))
 
     async def hands(self) -> list[HandSummary]:
         body = await self._send(self._builder.get("/v1/hands"))

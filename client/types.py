@@ -208,4 +208,29 @@ class TrialReceipt(BaseModel):
     count: int
 
 
-__all__ = ["Grasp", "GraspSet", "HandSummary", "Pose", "Posture", "TrialReceipt"]
+class TrackUpdate(BaseModel):
+    """One frame of a track (``POST /v1/tracks/{id}``): the tracked grasp now (the prediction
+    when ``lost``), the similarity of its representation in [0, 1], and ``motion``, the 4×4
+    world-frame motion of the target since the previous frame."""
+
+    model_config = ConfigDict(extra="allow")
+
+    grasp: Grasp
+    similarity: float
+    lost: bool
+    motion: list[list[float]]
+
+    def motion_matrix(self) -> np.ndarray:
+        """(4,4) float64 ``motion``."""
+        return np.asarray(self.motion, np.float64)
+
+
+__all__ = [
+    "Grasp",
+    "GraspSet",
+    "HandSummary",
+    "Pose",
+    "Posture",
+    "TrackUpdate",
+    "TrialReceipt",
+]

@@ -90,8 +90,8 @@ class TrackerConfig:
     gate_angle: float = float(np.deg2rad(60.0))
     sigma_distance: float = 0.006
     sigma_angle: float = float(np.deg2rad(35.0))
-    min_similarity: float = 0.72
-    reacquire_similarity: float = 0.8
+    min_similarity: float = 0.55
+    reacquire_similarity: float = 0.65
     alpha: float = 0.85
     beta: float = 0.4
     alpha_rot: float = 0.7
@@ -200,13 +200,18 @@ def circular_similarity(template: np.ndarray, features: np.ndarray) -> np.ndarra
 
     Returns:
         (M,A) float32 similarity in [0, 1] of candidate m to the template turned by k angle
-        steps (k·π/A about the approach): 1 − the mean absolute feature difference between
-        ``features[m]`` and ``roll(template, k, axis=0)``.
+        steps (k·π/A about the approach), ``roll(template, k, axis=0)``: the mean of the
+        scores' Bray–Curtis similarity 1 − Σ|s − s'| / (Σs + Σs') and of 1 − the mean width
+        difference. The scores' term is relative, so a surface with no grasp (a bare table,
+        the space an object left) scores near 0 there however similar its widths are.
     """
     A = template.shape[0]
     shifted = np.stack([np.roll(template, k, axis=0) for k in range(A)])  # (K=A,A,D,2)
     diff = np.abs(features[:, None] - shifted[None])  # (M,K,A,D,2)
-    return (1.0 - diff.mean(axis=(2, 3, 4))).astype(np.float32)
+    mass = features[..., 0].sum(axis=(1, 2))[:, None] + template[..., 0].sum()  # (M,1)
+    scores = 1.0 - diff[..., 0].sum(axis=(2, 3)) / np.maximum(mass, 1e-6)
+    widths = 1.0 - diff[..., 1].mean(axis=(2, 3))
+    return np.clip(0.5 * (scores + widths), 0.0, 1.0).astype(np.float32)
 
 
 def refine_shift(sim: np.ndarray, k: np.ndarray) -> np.ndarray:
