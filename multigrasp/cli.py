@@ -153,6 +153,9 @@ def _add_sim_commands(sub) -> None:
     )
     ben.add_argument("--json", default=None, metavar="OUT", help="also write the summary here")
     ben.set_defaults(func=_cmd_sim_bench)
+    from multigrasp.cli_handover import register as register_handover
+
+    register_handover(ssub)
 
 
 def _check_objects(objects: str, categories=None) -> bool:

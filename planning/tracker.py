@@ -73,7 +73,13 @@ class TrackerConfig:
         template_rate: how fast the tracked representation follows a matched one (0: never),
             so a slowly changing partial view does not wear the similarity down.
         lost_damping: velocity kept per lost frame.
+        lost_after: frames in a row without a similar candidate before the track is reported
+            lost (one noisy frame is not a lost object); meanwhile it follows the prediction.
         voxel_size: the crop's voxel (m), the planner's 5 mm.
+        association: ``"similarity"`` (the method above) or ``"nearest"``, the related work's
+            baseline: the candidate grasp nearest the last one in pose (translation / 1 cm +
+            angle / 0.2 rad), no representation match, no motion model, lost only when no
+            candidate lies within the gates.
         patch_radius: the surface patch around the grasp point whose rigid motion is measured
             by ICP (point-to-plane, Open3D) between frames: the motion model's prediction.
         icp_distance: ICP's correspondence distance (m); icp_fitness: the share of the patch
@@ -90,15 +96,17 @@ class TrackerConfig:
     gate_angle: float = float(np.deg2rad(60.0))
     sigma_distance: float = 0.006
     sigma_angle: float = float(np.deg2rad(35.0))
-    min_similarity: float = 0.55
-    reacquire_similarity: float = 0.65
+    min_similarity: float = 0.5
+    reacquire_similarity: float = 0.6
     alpha: float = 0.85
     beta: float = 0.4
     alpha_rot: float = 0.7
     beta_rot: float = 0.2
     template_rate: float = 0.1
     lost_damping: float = 0.5
+    lost_after: int = 2
     voxel_size: float = 0.005
+    association: str = "similarity"
     patch_radius: float = 0.06
     icp_distance: float = 0.012
     icp_fitness: float = 0.6
@@ -109,6 +117,8 @@ class TrackerConfig:
             raise InvalidParameterError("need 0 < seed_radius <= max_search_radius")
         if self.max_seeds < 1:
             raise InvalidParameterError("max_seeds must be >= 1")
+        if self.association not in ("similarity", "nearest"):
+            raise InvalidParameterError("association must be 'similarity' or 'nearest'")
         if not 0.0 <= self.min_similarity <= self.reacquire_similarity <= 1.0:
             raise InvalidParameterError("need 0 <= min_similarity <= reacquire_similarity <= 1")
 
@@ -153,6 +163,7 @@ class Track:
         velocity: (3,) m per frame; spin: (3,) rotation vector per frame (world).
         camera_pose: (4,4) the last camera → world.
         lost, lost_frames: whether the last frame lost it, and for how many frames in a row.
+        misses: frames in a row without a similar candidate.
         frames: updates so far.
     """
 
@@ -169,6 +180,7 @@ class Track:
     spin: np.ndarray = field(default_factory=lambda: np.zeros(3))
     lost: bool = False
     lost_frames: int = 0
+    misses: int = 0
     frames: int = 0
     patch: tuple[np.ndarray, np.ndarray] | None = None  # (P,3) points, normals, world frame
 
@@ -206,12 +218,24 @@ def circular_similarity(template: np.ndarray, features: np.ndarray) -> np.ndarra
         the space an object left) scores near 0 there however similar its widths are.
     """
     A = template.shape[0]
+    # a neighbouring angle or depth cell is half the same: a view that changes a little moves
+    # a score by a cell, and an unblurred comparison would take that for a different surface
+    template, features = _blur(template[None])[0], _blur(features)
     shifted = np.stack([np.roll(template, k, axis=0) for k in range(A)])  # (K=A,A,D,2)
     diff = np.abs(features[:, None] - shifted[None])  # (M,K,A,D,2)
     mass = features[..., 0].sum(axis=(1, 2))[:, None] + template[..., 0].sum()  # (M,1)
     scores = 1.0 - diff[..., 0].sum(axis=(2, 3)) / np.maximum(mass, 1e-6)
     widths = 1.0 - diff[..., 1].mean(axis=(2, 3))
     return np.clip(0.5 * (scores + widths), 0.0, 1.0).astype(np.float32)
+
+
+def _blur(f: np.ndarray) -> np.ndarray:
+    """(M,A,D,2) features smoothed by [1/4, 1/2, 1/4] along the angle axis (circular) and
+    along depth (ends repeated)."""
+    f = 0.5 * f + 0.25 * (np.roll(f, 1, axis=1) + np.roll(f, -1, axis=1))
+    lo = np.concatenate([f[:, :, :1], f[:, :, :-1]], axis=2)
+    hi = np.concatenate([f[:, :, 1:], f[:, :, -1:]], axis=2)
+    return 0.5 * f + 0.25 * (lo + hi)
 
 
 def refine_shift(sim: np.ndarray, k: np.ndarray) -> np.ndarray:
@@ -345,14 +369,15 @@ class Tracker:
             track.camera_pose = validate_pose(camera_pose)
         cam = track.camera_pose
         prev = track.pose.copy()
-        pred = track.predicted()
+        nearest = cfg.association == "nearest"
+        pred = prev if nearest else track.predicted()
         growth = cfg.search_growth * track.lost_frames
         radius = min(cfg.seed_radius + growth, cfg.max_search_radius)
         gate = cfg.gate_distance + growth
         scene = self._local_scene(pts, cam, pred[:3, 3], radius)
         lap("crop")
         icp = False
-        if scene is not None and track.patch is not None and not track.lost:
+        if scene is not None and track.patch is not None and not track.lost and not nearest:
             moved = self._icp(
                 track.patch, self._patch(scene, cam, pred[:3, 3]), pred @ np.linalg.inv(prev)
             )
@@ -363,22 +388,31 @@ class Tracker:
         lap("representation")
         similarity = 0.0 if match is None else match[0]
         threshold = cfg.reacquire_similarity if track.lost else cfg.min_similarity
+        if nearest:
+            threshold = 0.0
         track.frames += 1
         if match is None or similarity < threshold:
-            track.lost = True
-            track.lost_frames += 1
-            track.velocity = track.velocity * cfg.lost_damping
-            track.spin = track.spin * cfg.lost_damping
+            track.misses += 1
+            track.lost = track.lost or track.misses >= cfg.lost_after
+            track.lost_frames += int(track.lost)
+            if track.lost:
+                track.velocity = track.velocity * cfg.lost_damping
+                track.spin = track.spin * cfg.lost_damping
             track.pose = pred
             rotation = 0.0
         else:
             _, R_meas, t_meas, rotation, aligned = match
-            self._filter(track, prev, pred, R_meas, t_meas, icp)
+            if nearest:  # the nearest candidate is the new grasp, as it is
+                track.pose = np.eye(4)
+                track.pose[:3, :3], track.pose[:3, 3] = R_meas, t_meas
+            else:
+                self._filter(track, prev, pred, R_meas, t_meas, icp)
             if cfg.template_rate > 0:
                 r = cfg.template_rate
                 track.template = ((1 - r) * track.template + r * aligned).astype(np.float32)
             track.lost = False
             track.lost_frames = 0
+            track.misses = 0
             track.patch = self._patch(scene, cam, track.pose[:3, 3])
         lap("filter")
         motion = track.pose @ np.linalg.inv(prev)
@@ -499,9 +533,16 @@ class Tracker:
         weight = weight * np.exp(-0.5 * (ang / cfg.sigma_angle) ** 2)
         # the tracked cell must still be a grasp there: its score, at the shifted angle
         cell = rep.scores[:, (track.angle_index + k_all) % A, track.depth_index] > 0  # (M,K)
-        choice = np.where(ok & cell, sim * weight, -1.0)
-        if choice.max() < 0:
-            choice = np.where(ok, sim * weight, -1.0)
+        if cfg.association == "nearest":
+            good = rep.scores[:, (track.angle_index + k_all) % A, track.depth_index] >= 0.3
+            if not (ok & good).any():
+                return None
+            cost = dist[:, None] / 0.01 + ang / 0.2
+            choice = np.where(ok & good, -cost, -np.inf)
+        else:
+            choice = np.where(ok & cell, sim * weight, -1.0)
+            if choice.max() < 0:
+                choice = np.where(ok, sim * weight, -1.0)
         m, k = np.unravel_index(int(np.argmax(choice)), choice.shape)
         frac = float(refine_shift(sim[m : m + 1], np.array([k]))[0])
         theta = (track.angle_index + k + frac) * np.pi / A

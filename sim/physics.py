@@ -109,11 +109,14 @@ class SimWorld:
         removed: (N,) bool, objects taken off the table by ``remove``.
     """
 
-    def __init__(self, scene: Scene, hand: Hand, timestep: float = TIMESTEP):
+    def __init__(
+        self, scene: Scene, hand: Hand, timestep: float = TIMESTEP, xml: str | None = None
+    ):
         self.scene = scene
         self.hand = hand
         self.timestep = float(timestep)
-        self.model = mujoco.MjModel.from_xml_string(world_mjcf(scene, hand, timestep))
+        # xml: the model's MJCF when a caller adds to world_mjcf's (the hand-over's human hand)
+        self.model = mujoco.MjModel.from_xml_string(xml or world_mjcf(scene, hand, timestep))
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.n_objects = len(scene.objects)
