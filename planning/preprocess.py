@@ -323,11 +323,14 @@ def preprocess(
     workspace: Workspace | None = None,
     voxel_size: float = 0.005,
     rng: np.random.Generator | None = None,
+    support_plane: bool = True,
 ) -> SceneCloud:
     """Validate, crop, downsample and analyse one camera cloud.
 
     points: (N,3) metres in the camera frame (the camera sits at the origin). camera_pose:
     optional (4,4) camera → world; it fixes world up and the frame of the workspace.
+    support_plane: False skips the plane search (``plane`` None): a small crop around one
+    object (the tracker's) has no table to find, and RANSAC would cost most of its time.
     """
     rng = rng or np.random.default_rng(0)
     pts = validate_cloud(points)
@@ -342,7 +345,7 @@ def preprocess(
         )
     cam = np.zeros(3, np.float32)
     up = None if T is None else T[:3, :3].T @ np.array([0.0, 0.0, 1.0])
-    plane = fit_support_plane(vox, cam, up, rng)
+    plane = fit_support_plane(vox, cam, up, rng) if support_plane else None
     normals = np.empty_like(vox)
     if plane is not None:
         on_plane = np.abs(vox @ plane[:3].astype(np.float32) + np.float32(plane[3])) < 0.006

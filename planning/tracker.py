@@ -28,6 +28,7 @@ motion-model velocities are per frame.
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass, field
 
@@ -67,6 +68,10 @@ class TrackerConfig:
             growth while lost) are not associated.
         gate_angle: nor those whose grasp frame turns more than this from the prediction.
         sigma_distance, sigma_angle: Gaussian weights of distance and angle in the choice.
+        sigma_distance_guess, gate_distance_guess: the distance weight and gate when ICP did
+            not measure the motion (the prediction is then only constant velocity).
+        crop_margin: the crop reaches this much farther than the seeds (ICP may move the
+            prediction), and without ICP the seeds do too.
         min_similarity: below it the best candidate is not the tracked grasp: ``lost``.
         reacquire_similarity: a lost track re-acquires at this similarity or above.
         alpha, beta: position filter gains; alpha_rot, beta_rot: rotation filter gains.
@@ -80,12 +85,17 @@ class TrackerConfig:
             baseline: the candidate grasp nearest the last one in pose (translation / 1 cm +
             angle / 0.2 rad), no representation match, no motion model, lost only when no
             candidate lies within the gates.
-        patch_radius: the surface patch around the grasp point whose rigid motion is measured
-            by ICP (point-to-plane, Open3D) between frames: the motion model's prediction.
-        icp_distance: ICP's correspondence distance (m); icp_fitness: the share of the patch
-            that must find a correspondence for the ICP motion to count.
-        alpha_icp: position and rotation gain on the association when ICP measured the motion
-            (its prediction is sharper than the 5 mm seed grid; without ICP, alpha applies).
+        patch_radius: the surface patch around the grasp point (a keyframe) that ICP
+            (point-to-plane, Open3D) registers to each frame from the constant-velocity
+            guess: the motion model's prediction.
+        icp_distance: ICP's correspondence distance (m), after a first pass at
+            icp_coarse_distance; icp_fitness: the share of the patch that must find a
+            correspondence for the ICP motion to count.
+        keyframe_frames: the registered keyframe (the patch, in the grasp frame) is renewed
+            after this many tracked frames.
+        alpha_icp, alpha_rot_icp: position and rotation gains on the association when ICP
+            measured the motion (its prediction is sharper than the 5 mm seed grid and the
+            15° angle steps; without ICP, alpha and alpha_rot apply).
     """
 
     seed_radius: float = 0.02
@@ -95,6 +105,9 @@ class TrackerConfig:
     gate_distance: float = 0.03
     gate_angle: float = float(np.deg2rad(60.0))
     sigma_distance: float = 0.006
+    sigma_distance_guess: float = 0.02
+    crop_margin: float = 0.03
+    gate_distance_guess: float = 0.05
     sigma_angle: float = float(np.deg2rad(35.0))
     min_similarity: float = 0.5
     reacquire_similarity: float = 0.6
@@ -109,8 +122,11 @@ class TrackerConfig:
     association: str = "similarity"
     patch_radius: float = 0.06
     icp_distance: float = 0.012
+    icp_coarse_distance: float = 0.04
+    keyframe_frames: int = 3
     icp_fitness: float = 0.6
     alpha_icp: float = 0.35
+    alpha_rot_icp: float = 0.1
 
     def __post_init__(self) -> None:
         if not 0 < self.seed_radius <= self.max_search_radius:
@@ -182,7 +198,10 @@ class Track:
     lost_frames: int = 0
     misses: int = 0
     frames: int = 0
-    patch: tuple[np.ndarray, np.ndarray] | None = None  # (P,3) points, normals, world frame
+    #: the keyframe: (P,3) points and normals of the surface around the grasp, in the grasp
+    #: frame (so it moves with the track), and the frames since it was taken
+    patch: tuple[np.ndarray, np.ndarray] | None = None
+    patch_age: int = 0
 
     def predicted(self) -> np.ndarray:
         """(4,4) the grasp frame in the world one frame ahead (constant velocity and spin)."""
@@ -256,6 +275,12 @@ def _angle_between(R0: np.ndarray, R1: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0))
 
 
+def _in_frame(patch: tuple[np.ndarray, np.ndarray], pose: np.ndarray):
+    """(points, normals) (P,3) expressed in the frame of ``pose`` (4,4), i.e. inv(pose)·x."""
+    inv = np.linalg.inv(pose)
+    return patch[0] @ inv[:3, :3].T + inv[:3, 3], patch[1] @ inv[:3, :3].T
+
+
 _TWIN = np.diag([1.0, -1.0, -1.0])  # half a turn about the approach: the same parallel grasp
 
 
@@ -276,10 +301,9 @@ class Tracker:
             planner = Planner()
         self.planner = planner
         self.config = config or TrackerConfig()
-
-    @property
-    def representation(self):
-        return self.planner.representation
+        # the planner's model, on one thread: a few dozen seeds do not pay for a thread pool
+        self.representation = copy.copy(planner.representation)
+        self.representation.num_threads = 1
 
     # ------------------------------------------------------------------ start
     def start(
@@ -343,7 +367,7 @@ class Tracker:
         )
         scene = self._local_scene(pts, T, track.pose[:3, 3], self.config.seed_radius)
         if scene is not None:
-            track.patch = self._patch(scene, T, track.pose[:3, 3])
+            track.patch = _in_frame(self._patch(scene, T, track.pose[:3, 3]), track.pose)
         return track
 
     # ------------------------------------------------------------------ update
@@ -374,17 +398,30 @@ class Tracker:
         growth = cfg.search_growth * track.lost_frames
         radius = min(cfg.seed_radius + growth, cfg.max_search_radius)
         gate = cfg.gate_distance + growth
-        scene = self._local_scene(pts, cam, pred[:3, 3], radius)
+        # the crop also holds where ICP may move the prediction, with the representation's
+        # reach around it: a neighbourhood cut by the crop would look like another surface
+        scene = self._local_scene(pts, cam, pred[:3, 3], radius + cfg.crop_margin)
         lap("crop")
         icp = False
         if scene is not None and track.patch is not None and not track.lost and not nearest:
+            # the keyframe placed at the prediction, registered to this frame: an absolute
+            # fit each frame, so registration errors do not add up frame after frame
             moved = self._icp(
-                track.patch, self._patch(scene, cam, pred[:3, 3]), pred @ np.linalg.inv(prev)
+                _in_frame(track.patch, np.linalg.inv(pred)),
+                self._patch(scene, cam, pred[:3, 3]),
+                np.eye(4),
             )
             if moved is not None:
-                pred, icp = moved @ prev, True
+                pred, icp = moved @ pred, True
         lap("icp")
-        match = None if scene is None else self._match(track, scene, cam, pred, radius, gate)
+        # a prediction ICP measured is sharp; a constant-velocity guess is not
+        sigma = cfg.sigma_distance if icp or nearest else cfg.sigma_distance_guess
+        if not icp and not nearest:
+            gate = max(gate, cfg.gate_distance_guess)
+            radius = min(radius + cfg.crop_margin, cfg.max_search_radius)
+        match = None
+        if scene is not None:
+            match = self._match(track, scene, cam, pred, radius, gate, sigma)
         lap("representation")
         similarity = 0.0 if match is None else match[0]
         threshold = cfg.reacquire_similarity if track.lost else cfg.min_similarity
@@ -413,7 +450,11 @@ class Tracker:
             track.lost = False
             track.lost_frames = 0
             track.misses = 0
-            track.patch = self._patch(scene, cam, track.pose[:3, 3])
+            track.patch_age += 1
+            if track.patch is None or (icp and track.patch_age >= cfg.keyframe_frames):
+                # a new keyframe now and then, as the view of the object changes
+                track.patch = _in_frame(self._patch(scene, cam, track.pose[:3, 3]), track.pose)
+                track.patch_age = 0
         lap("filter")
         motion = track.pose @ np.linalg.inv(prev)
         timing["total"] = (time.perf_counter() - t0) * 1000.0
@@ -433,28 +474,25 @@ class Tracker:
         world_to_cam = np.linalg.inv(cam)
         p = (world_to_cam[:3, :3] @ point + world_to_cam[:3, 3]).astype(np.float32)
         reach = radius + float(self.representation.radius) + 2 * self.config.voxel_size
-        # a box test first (three comparisons), then the ball on what passes
-        box = np.all(np.abs(pts - p) < reach, axis=1)
-        local = pts[box]
+        # a slab test on depth first (one column), then the ball on what passes
+        local = pts[np.abs(pts[:, 2] - p[2]) < reach]
         d = local - p
         local = local[np.einsum("ij,ij->i", d, d) < reach * reach]
         if len(local) < 30:
             return None
         try:
-            return preprocess(local, voxel_size=self.config.voxel_size)
+            return preprocess(local, voxel_size=self.config.voxel_size, support_plane=False)
         except MultigraspError:  # too few points left to be a surface
             return None
 
     def _patch(self, scene, cam: np.ndarray, point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(P,3) points and normals, world frame, of the surface within ``patch_radius`` of
-        the world ``point`` (3,); a support plane under the point (a table) left out."""
+        the world ``point`` (3,)."""
         world_to_cam = np.linalg.inv(cam)
         p = world_to_cam[:3, :3] @ point + world_to_cam[:3, 3]
+        # a static table in the patch does not hold back an object sliding on it:
+        # point-to-plane residuals on a plane do not see motion along it
         idx = np.asarray(scene.tree.query_ball_point(p, self.config.patch_radius), np.int64)
-        if scene.plane is not None and len(idx):
-            height = float(scene.plane[:3] @ p + scene.plane[3])
-            if height > 0.01:  # the point stands off the plane: the plane is not the object
-                idx = idx[~scene.on_plane[idx]]
         R, t = cam[:3, :3], cam[:3, 3]
         pts = scene.points[idx].astype(np.float64) @ R.T + t
         return pts, scene.normals[idx].astype(np.float64) @ R.T
@@ -472,19 +510,24 @@ class Tracker:
         tgt = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(target[0]))
         tgt.normals = o3d.utility.Vector3dVector(target[1])
         reg = o3d.pipelines.registration
-        result = reg.registration_icp(
-            src,
-            tgt,
-            cfg.icp_distance,
-            init,
-            reg.TransformationEstimationPointToPlane(),
-            reg.ICPConvergenceCriteria(max_iteration=15),
-        )
+        # coarse to fine: a hand moves an object several centimetres between frames, farther
+        # than the fine correspondence distance reaches from the constant-velocity guess
+        T = np.asarray(init, np.float64)
+        for distance in (cfg.icp_coarse_distance, cfg.icp_distance):
+            result = reg.registration_icp(
+                src,
+                tgt,
+                distance,
+                T,
+                reg.TransformationEstimationPointToPlane(),
+                reg.ICPConvergenceCriteria(max_iteration=15),
+            )
+            T = np.asarray(result.transformation, np.float64)
         if result.fitness < cfg.icp_fitness:
             return None
         return np.asarray(result.transformation, np.float64)
 
-    def _match(self, track: Track, scene, cam, pred, radius: float, gate: float):
+    def _match(self, track: Track, scene, cam, pred, radius: float, gate: float, sigma: float):
         """(similarity, R (3,3) world, t (3,) world, in-plane rotation (rad), aligned (A,D,2)
         features of the match in the template's angle terms) of the best gated candidate
         near the prediction ``pred`` (4,4, world), or None when there is no candidate."""
@@ -529,7 +572,7 @@ class Tracker:
         ok = (dist[:, None] <= gate) & (ang <= cfg.gate_angle)
         if not ok.any():
             return None
-        weight = np.exp(-0.5 * (dist[:, None] / cfg.sigma_distance) ** 2)
+        weight = np.exp(-0.5 * (dist[:, None] / sigma) ** 2)
         weight = weight * np.exp(-0.5 * (ang / cfg.sigma_angle) ** 2)
         # the tracked cell must still be a grasp there: its score, at the shifted angle
         cell = rep.scores[:, (track.angle_index + k_all) % A, track.depth_index] > 0  # (M,K)
@@ -562,14 +605,14 @@ class Tracker:
         prediction the gains drop to ``alpha_icp`` and the velocities follow the measured
         motion since ``prev`` (4,4)."""
         cfg = self.config
-        a_t, a_r = (cfg.alpha_icp, cfg.alpha_icp) if icp else (cfg.alpha, cfg.alpha_rot)
+        a_t, a_r = (cfg.alpha_icp, cfg.alpha_rot_icp) if icp else (cfg.alpha, cfg.alpha_rot)
         r = t_meas - pred[:3, 3]
         t_new = pred[:3, 3] + a_t * r
         res = Rotation.from_matrix(R_meas @ pred[:3, :3].T).as_rotvec()
         R_new = Rotation.from_rotvec(a_r * res).as_matrix() @ pred[:3, :3]
-        if icp:
-            step = Rotation.from_matrix(R_new @ prev[:3, :3].T).as_rotvec()
-            track.velocity = 0.5 * track.velocity + 0.5 * (t_new - prev[:3, 3])
+        if icp:  # the velocities of the measured motion, not of the noisier association
+            step = Rotation.from_matrix(pred[:3, :3] @ prev[:3, :3].T).as_rotvec()
+            track.velocity = 0.5 * track.velocity + 0.5 * (pred[:3, 3] - prev[:3, 3])
             track.spin = 0.5 * track.spin + 0.5 * step
         else:
             track.velocity = track.velocity + cfg.beta * r

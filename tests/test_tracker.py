@@ -65,12 +65,13 @@ def test_correspondence_matrix_finds_the_shift():
 def test_tracks_a_sliding_turning_box(tracker, started):
     track0, G0 = started
     track = _copy(track0)
-    errors, angles = [], []
+    errors, angles, sims = [], [], []
     for i in range(1, 13):
         T = motion(i)
         before = track.pose.copy()
         up = tracker.update(track, render(T, i), camera_pose=CAMERA.pose)
-        assert not up.lost and 0.55 <= up.similarity <= 1.0
+        assert not up.lost and 0.0 <= up.similarity <= 1.0
+        sims.append(up.similarity)
         truth = T @ G0
         errors.append(np.linalg.norm(track.pose[:3, 3] - truth[:3, 3]))
         rel = track.pose[:3, :3].T @ truth[:3, :3]
@@ -84,6 +85,7 @@ def test_tracks_a_sliding_turning_box(tracker, started):
     assert max(errors) < 0.008, errors
     assert np.median(errors) < 0.005, errors
     assert max(angles) < 12.0, angles
+    assert np.median(sims) > 0.7, sims
     # the in-plane turn the correspondence recovered: the box's, about the grasp's approach
     approach = track.pose[:3, 0]
     turn = Rotation.from_matrix(motion(12)[:3, :3]).as_rotvec() @ approach
@@ -99,9 +101,11 @@ def test_taken_away_is_lost_and_comes_back(tracker, started):
     track0, G0 = started
     track = _copy(track0)
     assert not tracker.update(track, render(motion(1), 1), camera_pose=CAMERA.pose).lost
-    for i in range(2, 5):
+    for i in range(2, 6):
         up = tracker.update(track, render(None, i), camera_pose=CAMERA.pose)
-        assert up.lost and up.similarity < tracker.config.reacquire_similarity
+        assert up.similarity < tracker.config.min_similarity
+        # one miss is not a lost object (a noisy frame); the second is
+        assert up.lost == (i > 2)
     # put back where it was: re-acquired, on the same spot
     up = tracker.update(track, render(motion(1), 9), camera_pose=CAMERA.pose)
     assert not up.lost
