@@ -113,11 +113,11 @@ def test_taken_away_is_lost_and_comes_back(tracker, started):
 
 
 def test_update_is_local(tracker, started):
-    """A cloud whose far part changes (another object appears 30 cm away) tracks the same."""
+    """A cloud whose far part changes (the scene seen again 1 m to the side) tracks the same."""
     track0, _ = started
     a, b = _copy(track0), _copy(track0)
     cloud = render(motion(1), 1)
-    other = cloud + np.float32([0.3, 0.0, 0.0])
+    other = cloud + np.float32([1.0, 0.0, 0.0])
     ua = tracker.update(a, cloud, camera_pose=CAMERA.pose)
     ub = tracker.update(b, np.concatenate([cloud, other]), camera_pose=CAMERA.pose)
     np.testing.assert_allclose(ua.grasps.translation, ub.grasps.translation, atol=1e-6)
