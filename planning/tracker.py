@@ -93,6 +93,8 @@ class TrackerConfig:
             correspondence for the ICP motion to count.
         keyframe_frames: the registered keyframe (the patch, in the grasp frame) is renewed
             after this many tracked frames.
+        anchor_fitness: the first frame's keyframe refines the registration (undoing drift)
+            where at least this share of it still corresponds.
         alpha_icp, alpha_rot_icp: position and rotation gains on the association when ICP
             measured the motion (its prediction is sharper than the 5 mm seed grid and the
             15° angle steps; without ICP, alpha and alpha_rot apply).
@@ -124,9 +126,10 @@ class TrackerConfig:
     icp_distance: float = 0.012
     icp_coarse_distance: float = 0.04
     keyframe_frames: int = 3
+    anchor_fitness: float = 0.85
     icp_fitness: float = 0.6
     alpha_icp: float = 0.35
-    alpha_rot_icp: float = 0.1
+    alpha_rot_icp: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0 < self.seed_radius <= self.max_search_radius:
@@ -202,6 +205,7 @@ class Track:
     #: frame (so it moves with the track), and the frames since it was taken
     patch: tuple[np.ndarray, np.ndarray] | None = None
     patch_age: int = 0
+    anchor: tuple[np.ndarray, np.ndarray] | None = None  #: the first frame's keyframe
 
     def predicted(self) -> np.ndarray:
         """(4,4) the grasp frame in the world one frame ahead (constant velocity and spin)."""
@@ -368,6 +372,7 @@ class Tracker:
         scene = self._local_scene(pts, T, track.pose[:3, 3], self.config.seed_radius)
         if scene is not None:
             track.patch = _in_frame(self._patch(scene, T, track.pose[:3, 3]), track.pose)
+            track.anchor = track.patch
         return track
 
     # ------------------------------------------------------------------ update
@@ -406,13 +411,17 @@ class Tracker:
         if scene is not None and track.patch is not None and not track.lost and not nearest:
             # the keyframe placed at the prediction, registered to this frame: an absolute
             # fit each frame, so registration errors do not add up frame after frame
-            moved = self._icp(
-                _in_frame(track.patch, np.linalg.inv(pred)),
-                self._patch(scene, cam, pred[:3, 3]),
-                np.eye(4),
-            )
+            current = self._patch(scene, cam, pred[:3, 3])
+            moved = self._icp(_in_frame(track.patch, np.linalg.inv(pred)), current, np.eye(4))
             if moved is not None:
                 pred, icp = moved @ pred, True
+                # then the first frame's keyframe, where it still overlaps: no drift at all
+                if track.anchor is not None:
+                    again = self._icp(
+                        _in_frame(track.anchor, np.linalg.inv(pred)), current, np.eye(4), fine=True
+                    )
+                    if again is not None:
+                        pred = again @ pred
         lap("icp")
         # a prediction ICP measured is sharp; a constant-velocity guess is not
         sigma = cfg.sigma_distance if icp or nearest else cfg.sigma_distance_guess
@@ -497,7 +506,7 @@ class Tracker:
         pts = scene.points[idx].astype(np.float64) @ R.T + t
         return pts, scene.normals[idx].astype(np.float64) @ R.T
 
-    def _icp(self, source, target, init: np.ndarray) -> np.ndarray | None:
+    def _icp(self, source, target, init: np.ndarray, fine: bool = False) -> np.ndarray | None:
         """(4,4) world rigid motion taking the previous patch ``source`` onto this frame's
         ``target`` (each (points, normals)), point-to-plane ICP from ``init``; None when too
         little of the patch corresponds (it left, or changed beyond recognition)."""
@@ -513,7 +522,8 @@ class Tracker:
         # coarse to fine: a hand moves an object several centimetres between frames, farther
         # than the fine correspondence distance reaches from the constant-velocity guess
         T = np.asarray(init, np.float64)
-        for distance in (cfg.icp_coarse_distance, cfg.icp_distance):
+        stages = (cfg.icp_distance,) if fine else (cfg.icp_coarse_distance, cfg.icp_distance)
+        for distance in stages:
             result = reg.registration_icp(
                 src,
                 tgt,
@@ -523,7 +533,7 @@ class Tracker:
                 reg.ICPConvergenceCriteria(max_iteration=15),
             )
             T = np.asarray(result.transformation, np.float64)
-        if result.fitness < cfg.icp_fitness:
+        if result.fitness < (cfg.anchor_fitness if fine else cfg.icp_fitness):
             return None
         return np.asarray(result.transformation, np.float64)
 

@@ -35,6 +35,7 @@ from multigrasp.client.robots.handover import (
     HandoverConfig,
     HandoverController,
     ServoGuard,
+    pose_error,
 )
 from multigrasp.hands.hand import Hand, get_hand
 
@@ -383,11 +384,11 @@ def run_handover(
     ctl = HandoverController(guard, cfg.phases)
     latency = float(cfg.latency[method])
     period = max(cfg.frame_dt, latency)
-    pending: list[tuple[float, np.ndarray, np.ndarray, bool]] = []
+    pending: list[tuple] = []  # (due, wrist, pre-grasp, lost, grasp point)
     next_frame = 0.0
     # the first frame's answer is there at once (the human waits for the robot)
     wrist_T, pre_T = _wrists(track)
-    ctl.on_track(wrist_T, pre_T, False, stamp=0.0)
+    ctl.on_track(wrist_T, pre_T, False, stamp=0.0, point=track.pose[:3, 3].copy())
     try:
         while now() < cfg.max_time:
             t = now()
@@ -412,7 +413,7 @@ def run_handover(
                     c = np.clip((np.trace(rel) - 1) / 2, -1, 1)
                     result.angle_errors.append(float(np.arccos(c)))
                 wrist_T, pre_T = _wrists(track)
-                pending.append((t + latency, wrist_T, pre_T, lost))
+                pending.append((t + latency, wrist_T, pre_T, lost, track.pose[:3, 3].copy()))
                 if log is not None:
                     err = float(np.linalg.norm(track.pose[:3, 3] - truth[:3, 3]))
                     gap = np.linalg.norm(world.wrist_pose()[:3, 3] - pre_T[:3, 3])
@@ -422,8 +423,8 @@ def run_handover(
                                 round(err, 4), seen,
                                 round(float(gap), 3), guard.reason))  # fmt: skip
             while pending and pending[0][0] <= t + 1e-9:
-                _, wrist_T, pre_T, lost = pending.pop(0)
-                ctl.on_track(wrist_T, pre_T, lost, stamp=now())
+                _, wrist_T, pre_T, lost, point = pending.pop(0)
+                ctl.on_track(wrist_T, pre_T, lost, stamp=now(), point=point)
             if ctl.tick() == "close":
                 break
             run.tick()
@@ -432,9 +433,14 @@ def run_handover(
             result.info["guard"] = guard.reason
             return _finish(result, world, t_wall)
         result.info["closed_at"] = now()
+        truth_wrist = world.object_poses()[0] @ grasp_in_obj @ track.wrist_in_grasp
+        e_t, e_r = pose_error(world.wrist_pose(), truth_wrist)
+        result.info["wrist_error_mm"] = round(1000 * e_t, 1)
+        result.info["wrist_angle_error_deg"] = round(float(np.degrees(e_r)), 1)
         _close_and_release(run, world, track, grip, cfg, path, human_mocap, now)
         W = world.wrist_pose()
         touched = world.hand_contacts() & ~world.removed
+        result.info["touched_after_close"] = bool(touched.any())
         _lift(run, W, cfg.trial)
         if not _held(world, cfg.trial).any():
             result.reason = "dropped" if touched.any() else "empty"

@@ -14,7 +14,10 @@ tracker says, the arm gets only commands that respect
 
 :class:`HandoverController` runs the phases: servo to the tracked pre-grasp pose; once aligned
 there and the target is slow, servo along the approach to the tracked grasp pose; once aligned
-there, ``close`` (the caller closes the hand; the person lets go when it has closed). The
+there, ``close`` (the caller closes the hand; the person lets go when it has closed). During
+the approach the grasp's orientation is held at its value when the approach began and only
+the tracked grasp point's motion is followed (close up, the camera sees too little of the
+object for its orientation). The
 simulator's arm twin is driven through the same classes (``multigrasp.sim.handover``).
 
 Frames: every pose is the wrist (flange) in the arm's base frame, (4,4) float64, metres.
@@ -202,10 +205,15 @@ class HandoverController:
         self.target_speed = np.inf
         self._aligned_since: float | None = None
         self._last: tuple[float, np.ndarray] | None = None
+        self._frozen: tuple[np.ndarray, np.ndarray] | None = None
+        self._point: np.ndarray | None = None
 
-    def on_track(self, wrist: np.ndarray, pregrasp: np.ndarray, lost: bool, stamp=None) -> None:
+    def on_track(
+        self, wrist: np.ndarray, pregrasp: np.ndarray, lost: bool, stamp=None, point=None
+    ) -> None:
         """The tracked grasp's wrist pose and pre-grasp wrist pose (4,4, base frame) of one
-        frame, and whether the track is lost."""
+        frame, whether the track is lost, and the tracked grasp point (3,) (default: the
+        wrist's position)."""
         now = self.guard.clock() if stamp is None else float(stamp)
         wrist = np.asarray(wrist, np.float64)
         if self._last is not None and not lost and now > self._last[0]:
@@ -213,6 +221,15 @@ class HandoverController:
             self.target_speed = float(step / (now - self._last[0]))
         if not lost:
             self._last = (now, wrist)
+        point = wrist[:3, 3] if point is None else np.asarray(point, np.float64)
+        if self.phase == "approach" and self._frozen is not None and not lost:
+            # at close range the camera sees a sliver of the object and its orientation
+            # estimate degrades: keep the pose the approach began with and follow only the
+            # grasp point's motion since
+            base, at = self._frozen
+            wrist = base.copy()
+            wrist[:3, 3] += point - at
+        self._point = point
         self.grasp, self.pregrasp = wrist, np.asarray(pregrasp, np.float64)
         target = self.pregrasp if self.phase == "pregrasp" else self.grasp
         if self.phase != "close":
@@ -240,6 +257,7 @@ class HandoverController:
                 and self.target_speed < cfg.max_target_speed
             ):
                 self.phase = "approach"
+                self._frozen = (self.grasp.copy(), self._point.copy())
                 self.guard.set_target(
                     self.grasp, person=self.grasp[:3, 3], stamp=self.guard.stamp, switch=True
                 )
