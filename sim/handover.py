@@ -274,12 +274,12 @@ class _Replan:
         return self.tracker.start(points, camera_pose=camera_pose)
 
     def update(self, track, points, camera_pose):
-        from multigrasp.planning.tracker import NoGraspToTrackError
+        from multigrasp.errors import MultigraspError
 
         t0 = time.perf_counter()
         try:
             fresh = self.tracker.start(points, camera_pose=camera_pose)
-        except NoGraspToTrackError:
+        except MultigraspError:  # no grasp in this frame, or too little of a cloud
             track.lost = True
             return track, True, (time.perf_counter() - t0) * 1000.0
         fresh.frames = track.frames + 1
@@ -400,6 +400,9 @@ def run_handover(
                 if method == "replan":
                     track, lost, ms = perception.update(track, points, cam_pose)
                     similarity = 1.0
+                elif len(points) < 10:  # the view is empty (too close, or looking away)
+                    lost, ms, similarity = True, 0.0, 0.0
+                    track.lost = True
                 else:
                     up = perception.update(track, points, camera_pose=cam_pose)
                     lost, ms, similarity = up.lost, up.timing_ms["total"], up.similarity
