@@ -95,9 +95,10 @@ class TrackerConfig:
             after this many tracked frames.
         anchor_fitness: the first frame's keyframe refines the registration (undoing drift)
             where at least this share of it still corresponds.
-        alpha_icp, alpha_rot_icp: position and rotation gains on the association when ICP
-            measured the motion (its prediction is sharper than the 5 mm seed grid and the
-            15° angle steps; without ICP, alpha and alpha_rot apply).
+        alpha_icp, alpha_inplane_icp: position gain, and gain on the in-plane turn (about the
+            approach) only, of the association when ICP measured the motion (it is sharper
+            than the 5 mm seed grid and the 15° angle steps, except about a flat face's normal
+            or a cylinder's axis); without ICP, alpha and alpha_rot apply.
     """
 
     seed_radius: float = 0.02
@@ -128,8 +129,8 @@ class TrackerConfig:
     keyframe_frames: int = 3
     anchor_fitness: float = 0.85
     icp_fitness: float = 0.6
-    alpha_icp: float = 0.35
-    alpha_rot_icp: float = 0.0
+    alpha_icp: float = 0.15
+    alpha_inplane_icp: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0 < self.seed_radius <= self.max_search_radius:
@@ -615,11 +616,18 @@ class Tracker:
         prediction the gains drop to ``alpha_icp`` and the velocities follow the measured
         motion since ``prev`` (4,4)."""
         cfg = self.config
-        a_t, a_r = (cfg.alpha_icp, cfg.alpha_rot_icp) if icp else (cfg.alpha, cfg.alpha_rot)
+        a_t, a_r = (cfg.alpha_icp, 0.0) if icp else (cfg.alpha, cfg.alpha_rot)
         r = t_meas - pred[:3, 3]
         t_new = pred[:3, 3] + a_t * r
         res = Rotation.from_matrix(R_meas @ pred[:3, :3].T).as_rotvec()
-        R_new = Rotation.from_rotvec(a_r * res).as_matrix() @ pred[:3, :3]
+        if icp:
+            # the registration fixes the approach well but not always the turn about it (a
+            # flat face, a cylinder): that turn is what the circular shift measures
+            approach = pred[:3, 0]
+            res = cfg.alpha_inplane_icp * (res @ approach) * approach
+        else:
+            res = a_r * res
+        R_new = Rotation.from_rotvec(res).as_matrix() @ pred[:3, :3]
         if icp:  # the velocities of the measured motion, not of the noisier association
             step = Rotation.from_matrix(pred[:3, :3] @ prev[:3, :3].T).as_rotvec()
             track.velocity = 0.5 * track.velocity + 0.5 * (pred[:3, 3] - prev[:3, 3])
