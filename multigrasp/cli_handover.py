@@ -18,10 +18,11 @@ def register(sim_subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="run seed (same seed, same hand-overs)")
     p.add_argument(
         "--method",
-        choices=["similarity", "nearest", "replan"],
+        choices=["similarity", "nearest", "replan", "oracle"],
         default="similarity",
         help="similarity: representation tracking (default); nearest: nearest pose between "
-        "adjacent frames; replan: a full plan every frame, no association",
+        "adjacent frames; replan: a full plan every frame, no association; oracle: the true "
+        "object motion (a diagnostic: what fails then is the execution)",
     )
     p.add_argument("--json", default=None, metavar="OUT", help="write the summary here")
     p.add_argument("--no-progress", action="store_true", help="no per-trial lines")

@@ -57,6 +57,9 @@ __all__ = [
 ]
 
 METHODS = ("similarity", "nearest", "replan")
+#: a diagnostic, not a method: the first grasp moved with the object's true pose each frame (with
+#: the tracker's latency), so what still fails is the execution, not the tracking
+ORACLE = "oracle"
 
 #: the eye-in-hand camera's mount (wrist frame: +z toward the fingertips, +x the palm normal):
 #: 3 cm behind the palm's back, looking where the Inspire's grasp points lie from the
@@ -104,7 +107,7 @@ class HandoverSimConfig:
     frame_dt: float = 0.1
     control_dt: float = 0.01
     latency: dict[str, float] = field(
-        default_factory=lambda: {"similarity": 0.05, "nearest": 0.05, "replan": 1.0}
+        default_factory=lambda: {"similarity": 0.05, "nearest": 0.05, "replan": 1.0, ORACLE: 0.05}
     )
     max_time: float = 16.0
     height: float = 0.45
@@ -304,8 +307,8 @@ def run_handover(
     """
     from multigrasp.planning.tracker import NoGraspToTrackError, Tracker, TrackerConfig
 
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}")
+    if method not in (*METHODS, ORACLE):
+        raise ValueError(f"method must be one of {METHODS} or {ORACLE!r}")
     cfg = config or HandoverSimConfig()
     hand = hand or get_hand("inspire")
     tracker = tracker or Tracker()
@@ -397,7 +400,10 @@ def run_handover(
             if t >= next_frame:
                 next_frame += period
                 points, cam_pose = render(noise)
-                if method == "replan":
+                if method == ORACLE:
+                    track.pose = world.object_poses()[0] @ grasp_in_obj
+                    lost, ms, similarity = False, 0.0, 1.0
+                elif method == "replan":
                     track, lost, ms = perception.update(track, points, cam_pose)
                     similarity = 1.0
                 elif len(points) < 10:  # the view is empty (too close, or looking away)
