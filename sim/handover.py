@@ -446,7 +446,8 @@ def run_handover(
         e_t, e_r = pose_error(world.wrist_pose(), truth_wrist)
         result.info["wrist_error_mm"] = round(1000 * e_t, 1)
         result.info["wrist_angle_error_deg"] = round(float(np.degrees(e_r)), 1)
-        _close_and_release(run, world, track, grip, cfg, path, human_mocap, now)
+        touching = _close_and_release(run, world, track, grip, cfg, path, human_mocap, now)
+        result.info["touched_before_release"] = touching
         W = world.wrist_pose()
         touched = world.hand_contacts() & ~world.removed
         result.info["touched_after_close"] = bool(touched.any())
@@ -472,9 +473,10 @@ def _wrists(track) -> tuple[np.ndarray, np.ndarray]:
     return track.pose @ track.wrist_in_grasp, track.pose @ track.pregrasp_in_grasp
 
 
-def _close_and_release(run, world, track, grip: int, cfg, path, human_mocap: int, now) -> None:
+def _close_and_release(run, world, track, grip: int, cfg, path, human_mocap: int, now) -> bool:
     """Close the fingers (all servo targets together, the slowest at its speed, as
-    ``sim.trial``) while the human holds still, then the human lets go and withdraws."""
+    ``sim.trial``) while the human holds still, then the human lets go and withdraws.
+    Returns whether the hand touched the object when the human let go."""
     j = world.act_joint
     u0 = np.asarray(track.grasp.q_preshape[0], np.float64)[j]
     u1 = np.asarray(track.grasp.q_grasp[0], np.float64)[j]
@@ -492,6 +494,7 @@ def _close_and_release(run, world, track, grip: int, cfg, path, human_mocap: int
     while t < cfg.release_delay:
         t += run.dt
         run.tick()
+    touching = bool(world.hand_contacts()[0])
     d.eq_active[grip] = 0  # the human lets go, and takes the hand away (down, 10 cm)
     t = 0.0
     while t < 0.5:
@@ -500,6 +503,7 @@ def _close_and_release(run, world, track, grip: int, cfg, path, human_mocap: int
         down[2, 3] -= 0.1 * min(t / 0.5, 1.0)
         d.mocap_pos[human_mocap] = down[:3, 3]
         run.tick()
+    return touching
 
 
 def _box_mesh(pos, xmat, half):
