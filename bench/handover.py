@@ -31,6 +31,7 @@ from multigrasp.planning.planner import Planner  # noqa: E402
 from multigrasp.planning.tracker import Tracker  # noqa: E402
 from multigrasp.sim.handover import (  # noqa: E402
     METHODS,
+    ORACLE,
     handover_objects,
     run_handover,
     summarize,
@@ -151,9 +152,27 @@ def main() -> None:
     ap.add_argument("--budget-frames", type=int, default=20)
     ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
     ap.add_argument("--skip-budget", action="store_true")
+    ap.add_argument(
+        "--oracle",
+        action="store_true",
+        help="only the diagnostic: the same hand-overs with the true object motion in place of "
+        "tracking (its own section)",
+    )
     ap.add_argument("--json", default=None, help="also write the raw numbers here")
     args = ap.parse_args()
     parts, raw = [f"Date: {datetime.date.today().isoformat()}"], {}
+    if args.oracle:
+        text, raw["oracle"] = handovers(args.trials, args.seed, [ORACLE])
+        parts.append(
+            "The hand-overs of the section above with perfect tracking: the first grasp moved "
+            "with the object's true pose every frame (50 ms latency, as the tracker). What "
+            "fails here fails in the execution (approach, closing, release), not in tracking."
+            "\n\n" + text
+        )
+        write_section("Dynamic grasping: oracle diagnostic", "\n\n".join(parts))
+        if args.json:
+            Path(args.json).write_text(json.dumps(raw, indent=2))
+        return
     if not args.skip_budget:
         text, raw["budget"] = budget(args.budget_frames)
         parts.append("### Update budget\n\n" + text)
