@@ -52,7 +52,7 @@ def budget(frames: int, scenes: int = 3) -> tuple[str, dict]:
 
     planner = Planner()
     tracker = Tracker(planner)
-    plan_ms, update_ms, http_ms, points = [], [], [], []
+    plan_ms, update_ms, http_ms, points, update_cpu, plan_cpu = [], [], [], [], [], []
     load_before = _load()
     app = create_app(Settings(data_dir="/tmp/multigrasp-bench-handover", preload_hands=["inspire"]))
     with TestClient(app) as client:
@@ -88,11 +88,16 @@ def budget(frames: int, scenes: int = 3) -> tuple[str, dict]:
                 http_ms.append((time.perf_counter() - t) * 1000)
             client.delete(f"/v1/tracks/{tid}")
     u, h, p = np.array(update_ms), np.array(http_ms), np.array(plan_ms)
+    uc, pc = np.array(update_cpu), np.array(plan_cpu)
     rows = [
         ["full plan (Planner.plan)", len(p), float(np.median(p)), float(np.percentile(p, 90))],
         ["track update (Tracker.update)", len(u), float(np.median(u)), float(np.percentile(u, 90))],
         ["track update over HTTP (points_b64)", len(h), float(np.median(h)),
          float(np.percentile(h, 90))],
+        ["full plan, CPU time (all threads)", len(pc), float(np.median(pc)),
+         float(np.percentile(pc, 90))],
+        ["track update, CPU time (all threads)", len(uc), float(np.median(uc)),
+         float(np.percentile(uc, 90))],
     ]  # fmt: skip
     text = (
         f"Clouds: {int(np.mean(points))} points on average (synthetic clutter, the simulator's "
@@ -101,7 +106,9 @@ def budget(frames: int, scenes: int = 3) -> tuple[str, dict]:
         + table(["what", "runs", "median ms", "p90 ms"], rows)
         + f"\n\nUpdate / plan (medians): {np.median(u) / np.median(p):.3f}; the slowest update "
         f"({u.max():.0f} ms) against the fastest plan ({p.min():.0f} ms): "
-        f"{u.max() / p.min():.3f}."
+        f"{u.max() / p.min():.3f}. CPU time is what the process itself spent (all its "
+        "threads): under a load it is far less inflated than wall time, and an update's is "
+        "close to what it takes on an idle core."
     )
     return text, {"plan_ms": plan_ms, "update_ms": update_ms, "http_ms": http_ms}
 
@@ -152,6 +159,7 @@ def main() -> None:
     ap.add_argument("--budget-frames", type=int, default=20)
     ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
     ap.add_argument("--skip-budget", action="store_true")
+    ap.add_argument("--budget-only", action="store_true", help="only the update budget")
     ap.add_argument(
         "--oracle",
         action="store_true",
@@ -170,6 +178,12 @@ def main() -> None:
             "\n\n" + text
         )
         write_section("Dynamic grasping: oracle diagnostic", "\n\n".join(parts))
+        if args.json:
+            Path(args.json).write_text(json.dumps(raw, indent=2))
+        return
+    if args.budget_only:
+        text, raw["budget"] = budget(args.budget_frames)
+        write_section("Dynamic grasping: update budget", "\n\n".join([*parts, text]))
         if args.json:
             Path(args.json).write_text(json.dumps(raw, indent=2))
         return
