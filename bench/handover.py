@@ -61,14 +61,16 @@ def budget(frames: int, scenes: int = 3) -> tuple[str, dict]:
             clouds = [scene.render(np.random.default_rng([s, k])) for k in range(frames + 1)]
             pose = clouds[0].camera_pose
             points.append(len(clouds[0].points))
-            t = time.perf_counter()
+            t, cpu = time.perf_counter(), time.process_time()
             planner.plan(clouds[0].points, camera_pose=pose)
             plan_ms.append((time.perf_counter() - t) * 1000)
+            plan_cpu.append((time.process_time() - cpu) * 1000)
             track = tracker.start(clouds[0].points, camera_pose=pose)
             for c in clouds[1:]:
-                update_ms.append(
-                    tracker.update(track, c.points, camera_pose=pose).timing_ms["total"]
-                )
+                cpu = time.process_time()
+                up = tracker.update(track, c.points, camera_pose=pose)
+                update_cpu.append((time.process_time() - cpu) * 1000)
+                update_ms.append(up.timing_ms["total"])
             b64 = base64.b64encode(np.ascontiguousarray(clouds[0].points, "<f4").tobytes())
             r = client.post(
                 "/v1/tracks",
