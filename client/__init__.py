@@ -13,13 +13,14 @@ except ModuleNotFoundError as exc:
     ) from exc
 
 from ._builder import RequestBuilder, RetryPolicy, encode_points
-from ._client import AsyncGraspClient, GraspClient
+from ._client import AsyncGraspClient, AsyncTrack, GraspClient, Track
 from .errors import ApiError, MultigraspClientError, TimeoutError, TransportError
-from .types import Grasp, GraspSet, HandSummary, Pose, Posture, TrialReceipt
+from .types import Grasp, GraspSet, HandSummary, Pose, Posture, TrackUpdate, TrialReceipt
 
 __all__ = [
     "ApiError",
     "AsyncGraspClient",
+    "AsyncTrack",
     "Grasp",
     "GraspClient",
     "GraspSet",
@@ -30,6 +31,8 @@ __all__ = [
     "RequestBuilder",
     "RetryPolicy",
     "TimeoutError",
+    "Track",
+    "TrackUpdate",
     "TransportError",
     "TrialReceipt",
     "encode_points",

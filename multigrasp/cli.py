@@ -154,6 +154,9 @@ def _add_sim_commands(sub) -> None:
     )
     ben.add_argument("--json", default=None, metavar="OUT", help="also write the summary here")
     ben.set_defaults(func=_cmd_sim_bench)
+    from multigrasp.cli_handover import register as register_handover
+
+    register_handover(ssub)
 
     from multigrasp.cli_render import register as register_render
 

@@ -815,6 +815,8 @@ _DOC_MODELS = (
     schemas.PlanOptionsIn,
     schemas.PlanMultipart,
     schemas.TrialIn,
+    schemas.TrackCreate,
+    schemas.TrackUpdateIn,
     schemas.Problem,
 )
 
@@ -970,6 +972,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(build_router())
     app.include_router(viewer.router)
     _add_docs(app)
+    from multigrasp.service.tracks import build_tracks_router  # it imports this module
+
+    app.include_router(build_tracks_router())
     app.add_middleware(_MetricsMiddleware, metrics=metrics)
     # Outermost: the request id is set before anything else runs, and every response has it.
     app.add_middleware(RequestIdMiddleware)
