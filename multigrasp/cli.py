@@ -151,6 +151,21 @@ def _add_sim_commands(sub) -> None:
         help="execute only grasps scoring at least this (default: the planner's, 0.5 with a "
         "decision model, 0 with the antipodal prior; 0: always the best)",
     )
+    ben.add_argument(
+        "--max-failures",
+        type=int,
+        default=None,
+        metavar="N",
+        help="stop rule: a plate ends after N attempts in a row without a success (default "
+        "sim.clearing.MAX_FAILURES, 3; an attempt without a grasp counts as one)",
+    )
+    ben.add_argument(
+        "--fallback",
+        default="none",
+        metavar="POLICY",
+        help="when no grasp passes the confidence cut: 'none' (execute nothing) or 'below-cut' "
+        "(execute the best collision-free grasp below it; its trial is marked as a fallback)",
+    )
     ben.add_argument("--json", default=None, metavar="OUT", help="also write the summary here")
     ben.set_defaults(func=_cmd_sim_bench)
 
@@ -219,11 +234,20 @@ def _cmd_sim_bench(args) -> int:
     if args.weights is not None and not Path(args.weights).is_dir():
         print(f"multigrasp: error: --weights {args.weights} is not a directory", file=sys.stderr)
         return 2
+    from multigrasp.sim.clearing import FALLBACKS, MAX_FAILURES
+
+    max_failures = MAX_FAILURES if args.max_failures is None else args.max_failures
+    if max_failures < 1 or args.fallback not in FALLBACKS:
+        print(
+            f"multigrasp: error: --max-failures must be >= 1 and --fallback one of {FALLBACKS}",
+            file=sys.stderr,
+        )
+        return 2
 
     r = bench(
         args.policy, scenes=args.scenes, seed=args.seed, objects=args.objects,
         workers=args.workers, weights=args.weights, categories=args.categories,
-        min_score=args.min_score,
+        min_score=args.min_score, max_failures=max_failures, fallback=args.fallback,
     )  # fmt: skip
     print(format_report(r))
     if args.json:

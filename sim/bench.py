@@ -1,13 +1,18 @@
 """Closed-loop benchmark (``multigrasp sim bench``): clear N plates with one policy and report
 success per category, picks per hour and planning time.
 
-Picks per hour are counted on the **robot's** clock: the simulated time of every executed trial
-(approach, close, lift 0.2 m, 1 s shaken hold) plus a fixed ``GAP_S`` = 2.24 s per executed
-attempt for what the simulator does not move — the arm's free-space motion to the pre-grasp and
-the place motion (the paper's grasp-and-place overhead). Planning runs while the arm places the
-previous object, so it is reported separately (``plan_ms_median``) and not added; attempts where
-the planner returned no grasp cost no robot time. Settling between trials is a simulation
-artefact and is not counted either.
+A cell is judged by what is left on the plate as much as by the attempts that work, so every
+run reports both side by side: **completion** (objects picked / objects on the plates, also
+per category and per object), plates cleared, **success per attempt** (successes / executed
+trials), attempts without a grasp, and picks per hour.
+
+Picks per hour (``picks_per_hour``) count the cell's clock: the simulated time of every executed
+trial (approach, close, lift 0.2 m, 1 s shaken hold), a fixed ``GAP_S`` = 2.24 s per executed
+attempt for what the simulator does not move (the arm's free-space motion to the pre-grasp and
+the place motion: the paper's grasp-and-place overhead) and the measured planning time of every
+attempt, those without a grasp included. ``picks_per_hour_robot`` leaves planning out (a cell
+that plans while the arm places the previous object). Settling between trials is a simulation
+artefact and is not counted.
 
 A trial's category is that of the object the grasp aimed at (the label of the cloud point
 nearest the grasp centre), so failures and successes are counted on the same basis.
@@ -23,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .clearing import POLICIES, ObjectSource, Plate, PlateRunner
+from .clearing import MAX_FAILURES, POLICIES, ObjectSource, Plate, PlateRunner
 
 __all__ = ["GAP_S", "bench", "format_report"]
 
@@ -40,6 +45,8 @@ def bench(
     weights: str | None = None,
     categories: tuple[str, ...] | None = None,
     min_score: float | None = None,
+    max_failures: int = MAX_FAILURES,
+    fallback: str = "none",
 ) -> dict:
     """Clear plates ``0..scenes-1`` of run ``seed`` with ``policy`` and summarise.
 
@@ -47,13 +54,19 @@ def bench(
     default the shipped one); ``categories``: builtin categories to draw objects from;
     ``min_score``: the planner's exploit-mode score threshold (None: its default; an attempt
     whose plan returns no grasp executes nothing and counts towards the plate's failures in a
-    row).
+    row); ``max_failures``: attempts in a row without a success that end a plate (the stop
+    rule); ``fallback``: the plate-level policy when no grasp passes the cut
+    (``clearing.FALLBACKS``: ``"none"``, or ``"below-cut"`` to execute the best grasp below it).
 
     Returns:
         A JSON-able dict: ``policy``, ``success_rate`` (successes / executed trials),
-        ``trials``, ``successes``, ``per_category`` ({category: {trials, successes,
-        success_rate}}), ``picks_per_hour``, ``plan_ms_median``, ``per_object`` ({name:
-        {instances, picked, trials, successes, success_rate}}), and context: ``hand``,
+        ``trials``, ``successes``, ``completion`` (picked / objects_total), ``per_category``
+        ({category: {trials, successes, success_rate, objects, picked, completion}}),
+        ``picks_per_hour`` (planning included), ``picks_per_hour_robot`` (without),
+        ``plan_ms_median``, ``per_object`` ({name: {instances, picked, trials, successes,
+        success_rate}}), ``fallback`` (the policy), ``fallback_trials`` and
+        ``fallback_successes`` (trials executed below the cut), ``max_failures``, and
+        context: ``hand``,
         ``ranking`` (the planner's ``models["ranking"]``: explore, decision-model or
         antipodal-prior), ``scenes``, ``seed``, ``objects``, ``objects_total``, ``picked``
         (objects lifted off), ``cleared_plates``, ``no_grasp`` (attempts without a grasp),
@@ -65,10 +78,12 @@ def bench(
         pol = replace(pol, weights=str(weights))
     if min_score is not None:
         pol = replace(pol, min_score=float(min_score))
+    if fallback != pol.fallback:
+        pol = replace(pol, fallback=fallback)
     src = ObjectSource(objects, tuple(categories) if categories else None)
     plates: list[Plate] = []
     t0 = time.perf_counter()
-    with PlateRunner(seed, pol, src, workers) as runner:
+    with PlateRunner(seed, pol, src, workers, max_failures=max_failures) as runner:
         pending: deque = deque()
         todo = iter(range(scenes))
         for i in todo:
@@ -86,6 +101,8 @@ def bench(
     summary = summarise(plates, policy, pol.hand, seed, src, wall, runner.workers)
     summary["weights"] = pol.weights
     summary["min_score"] = pol.min_score
+    summary["fallback"] = pol.fallback
+    summary["max_failures"] = int(max_failures)
     return summary
 
 
@@ -102,27 +119,35 @@ def summarise(
     atts = [a for p in plates for a in p.attempts]
     done = [a for a in atts if a.executed]
     succ = sum(a.success for a in done)
-    per = _tally(done, lambda a: a.target_category)
+    per = _per_category(plates, done)
     sim_s = sum(a.sim_time for a in done) + GAP_S * len(done)
-    rankings = sorted({p.ranking for p in plates if p.ranking})
     plan = [a.plan_ms for a in atts]
+    cell_s = sim_s + sum(plan) / 1e3
+    rankings = sorted({p.ranking for p in plates if p.ranking})
+    total = sum(p.num_objects for p in plates)
+    picked = sum(p.picked for p in plates)
+    fell = [a for a in done if a.fallback]
     return {
         "policy": policy,
         "success_rate": succ / len(done) if done else 0.0,
         "trials": len(done),
         "successes": int(succ),
+        "completion": picked / total if total else 0.0,
         "per_category": per,
         "per_object": _per_object(plates),
-        "picks_per_hour": succ / (sim_s / 3600.0) if sim_s > 0 else 0.0,
+        "picks_per_hour": succ / (cell_s / 3600.0) if cell_s > 0 else 0.0,
+        "picks_per_hour_robot": succ / (sim_s / 3600.0) if sim_s > 0 else 0.0,
         "plan_ms_median": float(np.median(plan)) if plan else 0.0,
+        "fallback_trials": len(fell),
+        "fallback_successes": int(sum(a.success for a in fell)),
         "hand": hand,
         "ranking": rankings[0] if len(rankings) == 1 else ",".join(rankings),
         "scenes": len(plates),
         "seed": int(seed),
         "objects": src.spec,
         "categories": list(src.categories) if src.categories else None,
-        "objects_total": sum(p.num_objects for p in plates),
-        "picked": sum(p.picked for p in plates),
+        "objects_total": total,
+        "picked": picked,
         "cleared_plates": sum(p.picked == p.num_objects for p in plates),
         "no_grasp": sum(not a.executed for a in atts),
         "reasons": dict(sorted(Counter(a.reason for a in done).items())),
@@ -147,6 +172,25 @@ def _tally(done: list, key) -> dict[str, dict]:
     return dict(sorted(per.items()))
 
 
+def _per_category(plates: list[Plate], done: list) -> dict[str, dict]:
+    """{category: {trials, successes, success_rate, objects, picked, completion}}: trials by
+    the aimed-at object's category, objects and picks by the plates' own objects."""
+    per = _tally(done, lambda a: a.target_category)
+    objects = Counter(c for p in plates for c in p.categories)
+    picked = Counter(p.categories[a.held] for p in plates for a in p.attempts if a.success)
+    never = {"trials": 0, "successes": 0, "success_rate": 0.0}
+    out = {}
+    for c in sorted(per.keys() | objects.keys()):
+        n = objects[c]
+        out[c] = {
+            **per.get(c, never),
+            "objects": n,
+            "picked": picked[c],
+            "completion": picked[c] / n if n else 0.0,
+        }
+    return out
+
+
 def _per_object(plates: list[Plate]) -> dict[str, dict]:
     """{object name: {instances, picked, trials, successes, success_rate}}: builtin names are
     ``<category>-<kind>``, a folder's are its file stems. Trials count by the aimed-at object."""
@@ -166,13 +210,18 @@ def format_report(r: dict) -> str:
     lines = [
         f"policy {r['policy']} (hand {r['hand']}, ranking {r['ranking']}), {r['scenes']} plates, "
         f"{r['objects_total']} objects, seed {r['seed']}",
-        f"success {r['success_rate']:.1%} ({r['successes']}/{r['trials']} trials; "
-        f"{r['no_grasp']} attempts without a grasp); picked {r['picked']}/{r['objects_total']}, "
-        f"{r['cleared_plates']} plates cleared",
-        f"{'category':<14} {'trials':>6} {'success':>8}",
+        f"completion {r['completion']:.1%} (picked {r['picked']}/{r['objects_total']}, "
+        f"{r['cleared_plates']}/{r['scenes']} plates cleared); success {r['success_rate']:.1%} "
+        f"({r['successes']}/{r['trials']} trials; {r['no_grasp']} attempts without a grasp; "
+        f"fallback {r['fallback']}: {r['fallback_successes']}/{r['fallback_trials']} below the "
+        f"cut; stop after {r['max_failures']} failures in a row)",
+        f"{'category':<14} {'objects':>7} {'picked':>6} {'done':>6} {'trials':>6} {'success':>8}",
     ]
     for name, c in r["per_category"].items():
-        lines.append(f"{name:<14} {c['trials']:>6} {c['success_rate']:>8.1%}")
+        lines.append(
+            f"{name:<14} {c['objects']:>7} {c['picked']:>6} {c['completion']:>6.0%} "
+            f"{c['trials']:>6} {c['success_rate']:>8.1%}"
+        )
     if r["objects"] != "builtin":  # a folder: which of its objects fail
         lines.append(f"{'object':<24} {'on plates':>9} {'picked':>6} {'trials':>6} {'success':>8}")
         for name, c in r["per_object"].items():
@@ -183,7 +232,8 @@ def format_report(r: dict) -> str:
     lines += [
         f"outcomes: {', '.join(f'{k} {v}' for k, v in r['reasons'].items())}",
         f"picks/hour {r['picks_per_hour']:.0f} (simulated trial time + {r['gap_s']} s per "
-        f"attempt); plan median {r['plan_ms_median']:.0f} ms",
+        f"attempt + planning; {r['picks_per_hour_robot']:.0f} without planning); plan median "
+        f"{r['plan_ms_median']:.0f} ms",
         f"{r['trials_per_s']:.2f} trials/s wall on {r['workers']} worker(s) "
         f"({r['trials_per_s_per_worker']:.2f} per worker), {r['wall_s']:.0f} s",
     ]

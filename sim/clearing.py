@@ -64,6 +64,10 @@ FELL_OFF_Z = -0.02  # m: an object whose lowest point is this far below the tabl
 PLAN_SEEDS = 512
 
 
+#: Plate-level policies for an attempt whose plan has no grasp above the cut (``Policy``).
+FALLBACKS = ("none", "below-cut")
+
+
 @dataclass(frozen=True)
 class Policy:
     """Which hand executes and how the planner ranks (``mode`` = exploit | explore).
@@ -80,7 +84,12 @@ class Policy:
     ``min_score``: the planner's exploit-mode ``min_score`` (None: the planner's default).
 
     ``explore_types``: explore mode's type choice, ``"uniform"`` (the paper's) or
-    ``"uncertain"`` (drawn by the decision model's p·(1-p): active data collection)."""
+    ``"uncertain"`` (drawn by the decision model's p·(1-p): active data collection).
+
+    ``fallback``: what an attempt does when no grasp passes the exploit-mode confidence cut:
+    ``"none"`` executes nothing (the attempt counts as a failure towards the plate's stop
+    rule), ``"below-cut"`` executes the best collision-free grasp below the cut (re-planned
+    with ``min_score`` 0; the trial is recorded like any other and marked ``fallback``)."""
 
     name: str
     hand: str
@@ -89,8 +98,11 @@ class Policy:
     sample_top: int = 1
     min_score: float | None = None
     explore_types: str = "uniform"
+    fallback: str = "none"
 
     def __post_init__(self) -> None:
+        if self.fallback not in FALLBACKS:
+            raise ValueError(f"fallback must be one of {FALLBACKS}")
         if self.sample_top < 1:
             raise ValueError("sample_top must be >= 1")
         if self.min_score is not None and not 0.0 <= self.min_score <= 1.0:
@@ -168,6 +180,7 @@ class Attempt:
         plate: plate index; attempt: attempt index on the plate (0, 1, ...); trial: index of
             the executed trial on the plate (-1 when the planner returned no grasp).
         executed: a grasp was executed (False: ``reason == "no_grasp"``).
+        fallback: the executed grasp came from below the confidence cut (``Policy.fallback``).
         success, reason: the trial's verdict (``TrialResult.reason`` or ``"no_grasp"``).
         target: scene index of the object the grasp aimed at (the label of the cloud point
             nearest the grasp centre), -1 if none; held: index of the object lifted, -1.
@@ -188,6 +201,7 @@ class Attempt:
     executed: bool
     success: bool
     reason: str
+    fallback: bool = False
     target: int = -1
     held: int = -1
     target_name: str = ""
@@ -373,17 +387,21 @@ def _attempt(
     cloud = _live_scene(world, live).render(np.random.default_rng(_sub_seed(scene_seed, k, 1)))
     t1 = time.perf_counter()
     # top_k=1: the best grasp is the same, and collision checking stops at the first accepted
-    result = planner.plan(
-        cloud.points,
+    plan = dict(
         camera_pose=cloud.camera_pose,
         mode=policy.mode,
         hand=hand,
         seed=_sub_seed(scene_seed, k, 2),
         top_k=policy.sample_top,
         num_seeds=PLAN_SEEDS,
-        min_score=policy.min_score,
         explore_types=policy.explore_types,
     )
+    result = planner.plan(cloud.points, min_score=policy.min_score, **plan)
+    fallback = False
+    if len(result.grasps) == 0 and policy.fallback == "below-cut" and policy.mode == "exploit":
+        # nothing passed the cut: the best grasp below it is still the model's best guess,
+        # and its trial is the data the model lacks there
+        result, fallback = planner.plan(cloud.points, min_score=0.0, **plan), True
     t2 = time.perf_counter()
     plate.ranking = result.models["ranking"] or ""
     timing = {
@@ -416,6 +434,7 @@ def _attempt(
         executed=True,
         success=bool(res.success),
         reason=res.reason,
+        fallback=fallback,
         target=target,
         held=int(res.object_index),
         target_name=plate.names[target] if target >= 0 else "",
@@ -463,7 +482,7 @@ _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 _WORKER: dict = {}  # per process: the policy's planner, hand and object pool
 
 
-def _init_worker(policy: Policy, objects: ObjectSource) -> None:
+def _init_worker(policy: Policy, objects: ObjectSource, max_failures: int = MAX_FAILURES) -> None:
     from multigrasp.models.decision import WEIGHTS_DIR
     from multigrasp.planning.planner import Planner
 
@@ -478,6 +497,7 @@ def _init_worker(policy: Policy, objects: ObjectSource) -> None:
         planner=planner,
         hand=get_hand(policy.hand),
         objects=objects.load(),
+        max_failures=int(max_failures),
     )
 
 
@@ -485,7 +505,14 @@ def _run_plate(seed: int, index: int) -> Plate:
     w = _WORKER
     cats = w["source"].categories
     return clear_plate(
-        seed, index, w["policy"], w["planner"], w["hand"], w["objects"], categories=cats
+        seed,
+        index,
+        w["policy"],
+        w["planner"],
+        w["hand"],
+        w["objects"],
+        max_failures=w["max_failures"],
+        categories=cats,
     )
 
 
@@ -510,8 +537,18 @@ class PlateRunner:
     not forked: MuJoCo, Open3D and BLAS thread pools are not fork-safe.
     """
 
-    def __init__(self, seed: int, policy: Policy, objects: ObjectSource, workers: int = 2):
+    def __init__(
+        self,
+        seed: int,
+        policy: Policy,
+        objects: ObjectSource,
+        workers: int = 2,
+        max_failures: int = MAX_FAILURES,
+    ):
+        if max_failures < 1:
+            raise ValueError("max_failures must be >= 1")
         self.seed, self.policy, self.objects = int(seed), policy, objects
+        self.max_failures = int(max_failures)
         self.workers = max(1, int(workers))
         self._pool = None
 
@@ -530,10 +567,12 @@ class PlateRunner:
                 self.workers,
                 mp_context=mp.get_context("spawn"),
                 initializer=_init_worker,
-                initargs=(self.policy, self.objects),
+                initargs=(self.policy, self.objects, self.max_failures),
             )
         elif (_WORKER.get("policy"), _WORKER.get("source")) != (self.policy, self.objects):
-            _init_worker(self.policy, self.objects)
+            _init_worker(self.policy, self.objects, self.max_failures)
+        else:
+            _WORKER["max_failures"] = self.max_failures
         return self
 
     def __exit__(self, *exc) -> None:

@@ -172,8 +172,15 @@ def test_bench_json_has_the_documented_keys(tmp_path):
     assert main([*args, "--workers", "1", "--json", str(out)]) == 0
     r = json.loads(out.read_text())
     for key in ("policy", "success_rate", "trials", "successes", "per_category",
-                "picks_per_hour", "plan_ms_median"):  # fmt: skip
+                "picks_per_hour", "picks_per_hour_robot", "plan_ms_median", "completion",
+                "cleared_plates", "no_grasp", "fallback", "max_failures"):  # fmt: skip
         assert key in r, key
+    assert r["completion"] == r["picked"] / r["objects_total"]
+    # planning costs the cell time too: counting it can only lower picks per hour
+    assert r["picks_per_hour"] <= r["picks_per_hour_robot"]
+    cats = r["per_category"].values()
+    assert sum(c["objects"] for c in cats) == r["objects_total"]
+    assert sum(c["picked"] for c in cats) == r["picked"]
     assert r["policy"] == "two-finger" and r["hand"] == "parallel_jaw"
     assert r["ranking"] == "antipodal-prior"  # the parallel jaw ships no decision model
     assert 0.0 <= r["success_rate"] <= 1.0 and r["trials"] >= 1
@@ -254,3 +261,22 @@ def test_active_collection_has_its_own_ids_and_resumes(tmp_path, capsys):
     args = ["sim", "collect", "--trials", "1", "--out", str(db), "--policy", "uncertain"]
     assert main([*args, "--weights", str(tmp_path)]) == 2  # no inspire/ checkpoint there
     assert "checkpoint directory" in capsys.readouterr().err
+
+
+def test_fallback_executes_the_best_grasp_below_the_cut_and_the_stop_rule_holds():
+    """With a cut nothing passes (min_score 1), ``fallback="none"`` executes nothing and every
+    attempt counts towards the stop rule; ``"below-cut"`` executes the best grasp below the
+    cut instead, every such trial marked as a fallback."""
+    from multigrasp.sim.bench import bench
+
+    kw = dict(scenes=1, seed=SEED, workers=1, min_score=1.0)
+    none = bench("model", max_failures=2, **kw)
+    assert none["trials"] == 0 and none["no_grasp"] == 2  # two empty plans end the plate
+    assert none["fallback"] == "none" and none["max_failures"] == 2
+    below = bench("model", fallback="below-cut", **kw)
+    assert below["trials"] >= 1 and below["fallback_trials"] == below["trials"]
+    assert below["fallback_successes"] == below["successes"]
+    with pytest.raises(ValueError, match="max_failures"):
+        bench("model", max_failures=0, **kw)
+    with pytest.raises(ValueError, match="fallback"):
+        bench("model", fallback="push", **kw)
