@@ -26,7 +26,19 @@ from _results import full_resolution, peak_rss_mb, table, write_section  # noqa:
 from multigrasp.planning.planner import Planner  # noqa: E402
 from multigrasp.sim.scenes import make_scene  # noqa: E402
 
-STAGES = ["preprocess", "representation", "decision", "candidates", "collision", "nms", "verify"]
+#: the pipeline's own stage names (planning.pipeline.exploit_stages), in order
+STAGES = [
+    "preprocess",
+    "seeds",
+    "representation",
+    "decision",
+    "ranking",
+    "candidates",
+    "collision",
+    "verification",
+    "second_pass",
+    "contacts",
+]
 
 
 def main() -> None:

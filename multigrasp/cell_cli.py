@@ -1,4 +1,5 @@
-"""``multigrasp cell run | check | calibrate``: the robot cell from the command line (DESIGN §10).
+"""``multigrasp cell run | check | calibrate``: the robot cell from the command line
+(docs/design.md §10).
 
 ``cell run --config sim --objects DIR --plates N --seed S --server URL --json OUT`` clears
 simulated plates through the running service (``sim.cell_run``); on a real cell
@@ -36,7 +37,7 @@ def register(sub) -> None:
     run.set_defaults(func=_cmd_run)
 
     chk = csub.add_parser("check", help="connect to each device and print its state")
-    chk.add_argument("--config", required=True)
+    chk.add_argument("--config", required=True, help="cell file path or shipped name (sim, ...)")
     chk.set_defaults(func=_cmd_check)
 
     cal = csub.add_parser(
@@ -56,10 +57,19 @@ def register(sub) -> None:
         help="first record N pairs on the cell (freedrive the arm, Enter at each pose) into "
         "--pairs and the images beside it",
     )
-    cal.add_argument("--squares", type=int, nargs=2, default=[7, 5], metavar=("COLS", "ROWS"))
+    cal.add_argument(
+        "--squares",
+        type=int,
+        nargs=2,
+        default=[7, 5],
+        metavar=("COLS", "ROWS"),
+        help="ChArUco board squares across and down (default 7 5)",
+    )
     cal.add_argument("--square", type=float, default=0.04, help="square size (m)")
     cal.add_argument("--marker", type=float, default=0.03, help="marker size (m)")
-    cal.add_argument("--dictionary", default="DICT_5X5_100")
+    cal.add_argument(
+        "--dictionary", default="DICT_5X5_100", help="the board's ArUco dictionary (cv2.aruco name)"
+    )
     cal.add_argument("--method", default="PARK", help="TSAI, PARK, HORAUD, ANDREFF, DANIILIDIS")
     cal.add_argument("--out", default=None, help="write the updated cell file here instead")
     cal.add_argument("--no-write", action="store_true", help="only print the result")

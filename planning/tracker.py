@@ -1,6 +1,6 @@
 """Grasp tracking across frames by the similarity of circular antipodal representations.
 
-The paper's reactive grasping (DESIGN §14): a track starts from a plan's grasp and the
+The paper's reactive grasping (docs/design.md §14): a track starts from a plan's grasp and the
 representation of its seed, an A×D grid of (antipodal score, width) over in-plane angles and
 depths. Each new frame:
 

@@ -1,4 +1,4 @@
-"""Track routes (DESIGN §14): ``POST /v1/tracks``, ``POST /v1/tracks/{id}``,
+"""Track routes (docs/design.md §14): ``POST /v1/tracks``, ``POST /v1/tracks/{id}``,
 ``DELETE /v1/tracks/{id}``, over :mod:`multigrasp.planning.tracker`.
 
 Tracks live in this process's :class:`TrackTable`: bounded (``MULTIGRASP_MAX_TRACKS``; a full

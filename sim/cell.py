@@ -1,4 +1,5 @@
-"""The simulated cell: ``SimArm``, ``SimHand``, ``SimCamera`` over the MuJoCo world (DESIGN §10-11).
+"""The simulated cell: ``SimArm``, ``SimHand``, ``SimCamera`` over the MuJoCo world (docs/design.md
+§10–§11).
 
 They implement the interfaces of ``multigrasp.client.robots.base`` so ``GraspExecutor`` runs
 unchanged against the simulator (``multigrasp cell run --config sim``):

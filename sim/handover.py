@@ -1,4 +1,4 @@
-"""Simulated human-to-robot hand-over (the paper's dynamic scenes, DESIGN §14).
+"""Simulated human-to-robot hand-over (the paper's dynamic scenes, docs/design.md §14).
 
 A scripted "human hand", a mocap body welded to the object (its grip), carries the object along
 a smooth random path at human speeds (moves of 4-12 cm at 0.08-0.25 m/s with turns of up to

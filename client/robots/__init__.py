@@ -1,4 +1,4 @@
-"""multigrasp.client.robots: the robot side of a cell (DESIGN §10).
+"""multigrasp.client.robots: the robot side of a cell (docs/design.md §10).
 
 One small class per device over its real SDK or protocol — ``UR5Arm`` (ur_rtde), ``FlexivArm``
 (flexivrdk 2.x), ``InspireHand`` (RS-485 serial or Modbus TCP), ``RealSenseCamera``

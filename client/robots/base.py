@@ -1,6 +1,7 @@
 """The interfaces every arm, hand and camera of a cell implements, and their shared helpers.
 
-Frames and units (DESIGN §4, §10): metres, radians, seconds. An arm's poses are (4, 4) float64
+Frames and units (docs/design.md §4, §10): metres, radians, seconds. An arm's poses are (4, 4)
+float64
 homogeneous transforms **base → TCP** in the controller's base frame, where the TCP is the hand's
 wrist frame: the flange → hand mount transform of the cell file is set once on the controller as
 its TCP (``setTcp`` on a UR, the active tool on a Flexiv, the twin's ``tcp`` in the simulator), so

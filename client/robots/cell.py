@@ -1,4 +1,4 @@
-"""The cell file: one YAML per robot cell, validated by pydantic (DESIGN §10).
+"""The cell file: one YAML per robot cell, validated by pydantic (docs/design.md §10).
 
 A cell ties an arm, a hand and a camera together with the transforms between them::
 

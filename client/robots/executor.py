@@ -1,4 +1,4 @@
-"""The pick cycle (DESIGN §10): capture → plan → reachable grasp → pre-shape → pre-grasp →
+"""The pick cycle (docs/design.md §10): capture → plan → reachable grasp → pre-shape → pre-grasp →
 approach → close → judge → lift → place → ``record_trial``.
 
 One ``GraspExecutor`` drives any ``Cell`` — real devices or the simulated twins — through the

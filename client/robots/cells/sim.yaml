@@ -1,5 +1,5 @@
 # The simulated cell (multigrasp.sim.cell): a UR5-like force-limited wrist, the Inspire hand
-# and an overhead D415-like camera over the simulator's table (DESIGN §11). The UR5's base stands
+# and an overhead D415-like camera over the simulator's table (docs/design.md §11). The UR5's base stands
 # at the table's -y edge, turned so its x axis points across the table; every pose below is in
 # that base frame (m, rad). Table top: z = 0.
 name: sim
