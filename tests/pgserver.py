@@ -11,12 +11,12 @@ import glob
 import os
 import pwd
 import shutil
-import socket
 import subprocess
 import tempfile
 from pathlib import Path
 
 import pytest
+from live import free_port
 
 
 def _bindir() -> Path | None:
@@ -26,11 +26,6 @@ def _bindir() -> Path | None:
     initdb = shutil.which("initdb")
     return Path(initdb).parent if initdb else None
 
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class PostgresServer:
@@ -55,7 +50,7 @@ class PostgresServer:
                 raise RuntimeError("running as root and no unprivileged user to own the cluster")
         self.root = Path(tempfile.mkdtemp(prefix="mg-pg-"))
         self.data = self.root / "data"
-        self.port = _free_port()
+        self.port = free_port()
         if self.user is not None:
             os.chmod(self.root, 0o755)
             shutil.chown(self.root, self.user)

@@ -4,17 +4,14 @@ from __future__ import annotations
 
 import asyncio
 import os
-import socket
 import subprocess
 import sys
 import textwrap
-import threading
-import time
 
 import httpx
 import numpy as np
 import pytest
-import uvicorn
+from live import free_port, live_service
 
 from multigrasp.client import (
     ApiError,
@@ -27,7 +24,6 @@ from multigrasp.client import (
     TransportError,
 )
 from multigrasp.service import schemas
-from multigrasp.service.app import create_app
 from multigrasp.service.settings import Settings
 from multigrasp.sim.scenes import make_scene
 
@@ -35,30 +31,13 @@ FAST = {"top_k": 4, "max_candidates": 300, "num_seeds": 64}
 NO_RETRY = RetryPolicy(retries=0)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
     """A uvicorn server in a thread on 127.0.0.1; yields its base URL."""
     settings = Settings(data_dir=tmp_path_factory.mktemp("data"), pool_size=2)
-    port = _free_port()
-    config = uvicorn.Config(
-        create_app(settings), host="127.0.0.1", port=port, log_level="warning", lifespan="on"
-    )
-    srv = uvicorn.Server(config)
-    thread = threading.Thread(target=srv.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 60
-    while not srv.started:
-        assert time.monotonic() < deadline and thread.is_alive(), "server did not start"
-        time.sleep(0.05)
-    yield f"http://127.0.0.1:{port}"
-    srv.should_exit = True
-    thread.join(10)
+    with live_service(settings) as url:
+        yield url
 
 
 @pytest.fixture(scope="module")
@@ -122,7 +101,7 @@ def test_errors_are_typed(server, cloud):
         assert e.value.status == 422 and e.value.code == "invalid_cloud"
         with pytest.raises(ValueError):
             client.plan(cloud[:, :2])
-    with GraspClient(f"http://127.0.0.1:{_free_port()}", retry=RetryPolicy(1, 0.01)) as client:
+    with GraspClient(f"http://127.0.0.1:{free_port()}", retry=RetryPolicy(1, 0.01)) as client:
         with pytest.raises(TransportError):
             client.health()
 

@@ -3,12 +3,12 @@ flexivrdk stand-ins with the real method names."""
 
 from __future__ import annotations
 
-import socket
 import sys
 import time
 
 import numpy as np
 import pytest
+from live import free_port
 from robot_fakes import FakeFlexiv, FakeInspireSerial, FakeRTDE, inspire_modbus_server
 
 from multigrasp.client.robots import (
@@ -83,16 +83,9 @@ def test_serial_missing_port_says_what_to_check():
         ins.InspireHand.serial("/dev/does-not-exist")
 
 
-def _free_port() -> int:
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
 
 def test_modbus_hand_against_a_pymodbus_server():
-    port = _free_port()
+    port = free_port()
     stop, block = inspire_modbus_server(port)
     try:
         hand = ins.InspireHand.modbus("127.0.0.1", port, timeout=1.0)
@@ -107,7 +100,7 @@ def test_modbus_hand_against_a_pymodbus_server():
     finally:
         stop()
     with pytest.raises(ConnectionError, match="Modbus"):
-        ins.InspireHand.modbus("127.0.0.1", _free_port(), timeout=0.2, retries=0)
+        ins.InspireHand.modbus("127.0.0.1", free_port(), timeout=0.2, retries=0)
 
 
 # ------------------------------------------------------------------------------- UR5

@@ -4,19 +4,16 @@ from __future__ import annotations
 
 import asyncio
 import base64
-import threading
-import time
 
 import numpy as np
 import pytest
-import uvicorn
 from fastapi.testclient import TestClient
+from live import live_service
 
 from multigrasp.client import ApiError, AsyncGraspClient, GraspClient, Track, TrackUpdate
 from multigrasp.service.app import create_app
 from multigrasp.service.settings import Settings
 from multigrasp.service.tracks import TrackTable
-from tests.test_client import _free_port
 from tests.test_tracker import CAMERA, motion, render
 
 
@@ -111,20 +108,8 @@ def test_tracks_expire():
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
     settings = Settings(data_dir=tmp_path_factory.mktemp("live"), preload_hands=["inspire"])
-    port = _free_port()
-    config = uvicorn.Config(
-        create_app(settings), host="127.0.0.1", port=port, log_level="warning", lifespan="on"
-    )
-    srv = uvicorn.Server(config)
-    thread = threading.Thread(target=srv.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 60
-    while not srv.started:
-        assert time.monotonic() < deadline and thread.is_alive(), "server did not start"
-        time.sleep(0.05)
-    yield f"http://127.0.0.1:{port}"
-    srv.should_exit = True
-    thread.join(10)
+    with live_service(settings) as url:
+        yield url
 
 
 def test_sdk_track_sync(server, frames):

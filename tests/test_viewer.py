@@ -7,13 +7,11 @@ import json
 import os
 import re
 import shutil
-import socket
-import threading
-import time
 
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+from live import live_service
 
 from multigrasp.cli import main
 from multigrasp.examples import sample_path
@@ -87,11 +85,6 @@ def _chromium() -> str | None:
     return os.environ.get("MULTIGRASP_CHROMIUM") or shutil.which("chromium")
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
 
 @pytest.fixture(scope="module")
 def browser():
@@ -108,23 +101,10 @@ def browser():
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
-    import uvicorn
 
     settings = Settings(data_dir=tmp_path_factory.mktemp("data"), api_token=TOKEN, pool_size=1)
-    port = _free_port()
-    config = uvicorn.Config(
-        create_app(settings), host="127.0.0.1", port=port, log_level="warning", lifespan="on"
-    )
-    srv = uvicorn.Server(config)
-    thread = threading.Thread(target=srv.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 60
-    while not srv.started:
-        assert time.monotonic() < deadline and thread.is_alive(), "server did not start"
-        time.sleep(0.05)
-    yield f"http://127.0.0.1:{port}"
-    srv.should_exit = True
-    thread.join(10)
+    with live_service(settings) as url:
+        yield url
 
 
 def _watch(page) -> list:
