@@ -732,6 +732,110 @@ components:
       - message
       title: Diagnostic
       description: One reason or hint, in plain words, with the count behind it when there is one.
+    FallbackGraspOut:
+      properties:
+        rank:
+          type: integer
+          title: Rank
+          description: 1 = best
+        score:
+          type: number
+          title: Score
+          description: ranking score in [0, 1]
+        antipodal_score:
+          type: number
+          title: Antipodal Score
+          description: the parallel grasp's antipodal score in [0, 1]
+        grasp_type:
+          type: string
+          title: Grasp Type
+        grasp_type_index:
+          type: integer
+          title: Grasp Type Index
+          description: c, index into the hand's grasp types
+        angle_index:
+          type: integer
+          title: Angle Index
+          description: a, in-plane angle θ = a·π/A
+        depth_index:
+          type: integer
+          title: Depth Index
+          description: d, index into the depths
+        width:
+          type: number
+          title: Width
+          description: 'contact width (m): the distance between the two contacts along the closing axis
+            (grasp_pose''s y)'
+        opening_width:
+          type: number
+          title: Opening Width
+          description: 'opening width (m): the symmetric opening, centred on the grasp point, that clears
+            both contacts (2 × the larger contact offset + margin); what the pre-shape opens to'
+        depth:
+          type: number
+          title: Depth
+          description: fingertip depth past the grasp point (m)
+        grasp_pose:
+          $ref: '#/components/schemas/Pose'
+          description: 'the grasp frame at the grasp point: x = approach, y = closing (GraspNet convention)'
+        hand_pose:
+          $ref: '#/components/schemas/Pose'
+          description: 'the hand profile''s wrist/flange frame at the grasp: origin at the arm flange
+            face, +z toward the fingertips, +x the palm normal, +y the thumb''s side'
+        pregrasp_hand_pose:
+          $ref: '#/components/schemas/Pose'
+          description: the same wrist/flange frame approach_distance back along the approach
+        posture:
+          $ref: '#/components/schemas/Postures'
+        collision_free:
+          type: boolean
+          title: Collision Free
+        representation:
+          items:
+            items:
+              items:
+                type: number
+              type: array
+            type: array
+          type: array
+          title: Representation
+          description: A×D×2 seed representation
+        geometry:
+          anyOf:
+          - items:
+              anyOf:
+              - $ref: '#/components/schemas/CapsuleOut'
+              - $ref: '#/components/schemas/BoxOut'
+            type: array
+          - type: 'null'
+          title: Geometry
+          description: posed collision primitives (include_geometry)
+        below_cut:
+          type: boolean
+          const: true
+          title: Below Cut
+          description: 'always true: the ranking predicts a failure'
+      type: object
+      required:
+      - rank
+      - score
+      - antipodal_score
+      - grasp_type
+      - grasp_type_index
+      - angle_index
+      - depth_index
+      - width
+      - opening_width
+      - depth
+      - grasp_pose
+      - hand_pose
+      - pregrasp_hand_pose
+      - posture
+      - collision_free
+      - representation
+      - below_cut
+      title: FallbackGraspOut
+      description: A grasp from below the confidence cut (request option ``fallback``).
     GraspOut:
       properties:
         rank:
@@ -1187,6 +1291,15 @@ components:
           description: 'exploit: top up from the seeds'' next cells when fewer than top_k pass'
           title: Second Pass
           type: boolean
+        fallback:
+          default: 0
+          description: 'exploit: also return up to this many collision-free grasps from below the confidence
+            cut, in their own list fallback_grasps (never in grasps; each marked below_cut): what a cell
+            may try when nothing passes the cut; 0: none'
+          maximum: 100
+          minimum: 0
+          title: Fallback
+          type: integer
       title: PlanOptionsIn
       type: object
     PlanRequest:
@@ -1383,6 +1496,15 @@ components:
           description: 'exploit: top up from the seeds'' next cells when fewer than top_k pass'
           title: Second Pass
           type: boolean
+        fallback:
+          default: 0
+          description: 'exploit: also return up to this many collision-free grasps from below the confidence
+            cut, in their own list fallback_grasps (never in grasps; each marked below_cut): what a cell
+            may try when nothing passes the cut; 0: none'
+          maximum: 100
+          minimum: 0
+          title: Fallback
+          type: integer
         cloud:
           $ref: '#/components/schemas/CloudIn'
       required:
@@ -1409,6 +1531,13 @@ components:
             $ref: '#/components/schemas/GraspOut'
           type: array
           title: Grasps
+        fallback_grasps:
+          items:
+            $ref: '#/components/schemas/FallbackGraspOut'
+          type: array
+          title: Fallback Grasps
+          description: 'with the request option fallback: N, up to N collision-free grasps from below
+            the confidence cut (never in grasps); empty otherwise'
         diagnostics:
           items:
             $ref: '#/components/schemas/Diagnostic'
@@ -1429,6 +1558,7 @@ components:
       - hand
       - frame
       - grasps
+      - fallback_grasps
       - diagnostics
       - timing_ms
       - models

@@ -90,6 +90,8 @@ class GraspSet:
     depth (K,) float64; grasp_type_index, angle_index, depth_index (K,) int64; rotation (K,3,3);
     translation (K,3) m; hand_pose, pregrasp (K,4,4), in ``frame``; representation (K,A,D,2)
     float32. ``diagnostics``: the response's ``[{code, message, count?}]`` (why it is empty).
+    ``fallback``: the response's ``fallback_grasps`` (below the confidence cut, asked for with
+    ``fallback=N``) as a GraspSet, or None.
     ``grasps[i]`` / iteration give typed :class:`Grasp`.
     """
 
@@ -110,6 +112,7 @@ class GraspSet:
         self.models = dict(models or {})
         self.frame = frame
         self.diagnostics = [dict(d) for d in diagnostics or ()]
+        self.fallback: GraspSet | None = None
         g = self._grasps
         self.score = np.array([x.score for x in g], np.float64)
         self.antipodal_score = np.array([x.antipodal_score for x in g], np.float64)
@@ -135,8 +138,19 @@ class GraspSet:
         grasps = [
             Grasp.model_validate({**g, "hand": hand, "request_id": rid}) for g in body["grasps"]
         ]
-        return cls(grasps, hand, rid, body.get("timing_ms"), body.get("models"),
-                   body.get("frame") or "camera", body.get("diagnostics"))  # fmt: skip
+        out = cls(grasps, hand, rid, body.get("timing_ms"), body.get("models"),
+                  body.get("frame") or "camera", body.get("diagnostics"))  # fmt: skip
+        below = [
+            Grasp.model_validate(
+                {**{k: v for k, v in g.items() if k != "below_cut"}, "hand": hand,
+                 "request_id": rid}
+            )
+            for g in body.get("fallback_grasps") or ()
+        ]  # fmt: skip
+        out.fallback = (
+            cls(below, hand, rid, out.timing_ms, out.models, out.frame) if below else None
+        )
+        return out
 
     def __len__(self) -> int:
         return len(self._grasps)

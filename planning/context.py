@@ -53,6 +53,8 @@ class PlanContext:
     parts: list[Part] = field(default_factory=list)
     # --- decision, then ranking: per part (M,A,D,C) float32 cell scores, 0 = not a candidate
     scores: list[np.ndarray] = field(default_factory=list)
+    # --- ranking, when the confidence cut is on: the weighted scores the cut zeroed (0 elsewhere)
+    below_cut: list[np.ndarray] = field(default_factory=list)
     # --- candidates
     cells: list[np.ndarray] = field(default_factory=list)  # per part (K,5) [part, m, a, d, c]
     candidates: GraspArray | None = None  # best first, at most max_candidates
@@ -64,6 +66,8 @@ class PlanContext:
     # --- verification (and the second pass, NMS without collision): the result, best first
     grasps: GraspArray | None = None
     num_candidates: int = 0  # candidates that went to collision checking, both passes
+    # --- fallback: collision-free grasps from below the cut (options.fallback > 0), best first
+    fallback: GraspArray | None = None
     # --- the pipeline: ms per stage; counts behind the diagnostics; notes for the response
     timing: dict[str, float] = field(default_factory=dict)
     counts: dict[str, Any] = field(default_factory=dict)

@@ -127,6 +127,14 @@ class PlanOptions(BaseModel):
     second_pass: bool = Field(
         True, description="exploit: top up from the seeds' next cells when fewer than top_k pass"
     )
+    fallback: int = Field(
+        0,
+        ge=0,
+        le=100,
+        description="exploit: also return up to this many collision-free grasps from below the "
+        "confidence cut, in their own list fallback_grasps (never in grasps; each marked "
+        "below_cut): what a cell may try when nothing passes the cut; 0: none",
+    )
     # --- library only (LIBRARY_ONLY): experiment knobs ---
     max_approach_angle: float = Field(
         float(np.pi / 3), gt=0.0, le=float(np.pi), description="approach cone half-angle (rad)"

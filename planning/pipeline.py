@@ -45,6 +45,7 @@ from multigrasp.planning.stages.candidates import Candidates
 from multigrasp.planning.stages.collision import Collide
 from multigrasp.planning.stages.contacts import ContactWidth
 from multigrasp.planning.stages.decision import Decide, Explore
+from multigrasp.planning.stages.fallback import Fallback
 from multigrasp.planning.stages.frame import ToFrame
 from multigrasp.planning.stages.nms import NMS
 from multigrasp.planning.stages.preprocess import Preprocess
@@ -71,8 +72,9 @@ def exploit_stages(collision_check: bool = True, prune: bool = True) -> list[Sta
     if not collision_check:
         return [*head, NMS(), ContactWidth(), ToFrame()]
     collide, verify = Collide(), Verify()
-    tail = [collide, verify, SecondPass(head[-1], collide, verify), ContactWidth(), ToFrame()]
-    return [*head, *tail]
+    tail = [collide, verify, SecondPass(head[-1], collide, verify)]
+    below = Fallback(lambda: [Candidates(), Collide(), Verify(), ContactWidth(), ToFrame()])
+    return [*head, *tail, below, ContactWidth(), ToFrame()]
 
 
 def explore_stages(collision_check: bool = True) -> list[Stage]:
@@ -106,6 +108,8 @@ class PlanResult:
     frame: str = "camera"
     options: PlanOptions | None = None
     notes: list[str] = field(default_factory=list)
+    #: collision-free grasps from below the confidence cut (``fallback`` > 0), best first
+    fallback: GraspArray | None = None
 
 
 class Planner:
@@ -225,6 +229,7 @@ class Planner:
             frame=ctx.options.frame,
             options=ctx.options,
             notes=list(ctx.notes),
+            fallback=ctx.fallback,
         )
 
     def models(self, ctx: PlanContext) -> dict[str, str | None]:

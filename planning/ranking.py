@@ -132,6 +132,11 @@ class ConfidenceCut:
         tau = self.threshold(ctx)
         return np.where(scores >= tau, scores, 0.0).astype(np.float32)
 
+    def below(self, ctx: PlanContext, scores: np.ndarray) -> np.ndarray:
+        """The cells ``apply`` zeroes, with their scores (0 elsewhere)."""
+        tau = self.threshold(ctx)
+        return np.where(scores < tau, scores, 0.0).astype(np.float32)
+
 
 @dataclass(frozen=True)
 class ThumbSide:
@@ -200,8 +205,10 @@ TERMS = (AntipodalFloor, LeverArmWeight, AntipodalWeight, ConfidenceCut, ThumbSi
 
 def score_bound(ctx: PlanContext) -> tuple[float, np.ndarray | None]:
     """(tau, seed weight): the confidence cut's threshold (0 when off) and the lever-arm
-    weight (M,) (None when off), the bounds ``planning.pruning`` skips work by."""
-    tau = CONFIDENCE_CUT.threshold(ctx) if CONFIDENCE_CUT.active(ctx) else 0.0
+    weight (M,) (None when off), the bounds ``planning.pruning`` skips work by. With fallback
+    grasps asked for, the cells below the cut are wanted too: tau 0, nothing is skipped."""
+    cut = CONFIDENCE_CUT.active(ctx) and ctx.options.fallback == 0
+    tau = CONFIDENCE_CUT.threshold(ctx) if cut else 0.0
     weight = LEVER_ARM_WEIGHT.seed_weight(ctx) if LEVER_ARM_WEIGHT.active(ctx) else None
     return tau, weight
 

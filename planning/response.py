@@ -89,15 +89,24 @@ def grasp_dict(
 
 
 def plan_response(result: PlanResult, include_geometry: bool = False) -> dict:
-    """The JSON-ready body: request_id, hand, frame, grasps, diagnostics, timing_ms, models."""
+    """The JSON-ready body: request_id, hand, frame, grasps, fallback_grasps (empty unless the
+    request asked for them), diagnostics, timing_ms, models."""
     g, hand, frame = result.grasps, result.hand, result.frame
     prim = posed_primitives(hand, g.q_preshape, g.wrist) if include_geometry and len(g) else None
     grasps = [grasp_dict(hand, g, k, prim, frame) for k in range(len(g))]
+    fb = result.fallback
+    some = fb is not None and len(fb) > 0
+    fprim = posed_primitives(hand, fb.q_preshape, fb.wrist) if include_geometry and some else None
+    fallback = [
+        {**grasp_dict(hand, fb, k, fprim, frame), "below_cut": True}
+        for k in range(len(fb) if fb is not None else 0)
+    ]
     return {
         "request_id": result.request_id,
         "hand": hand.name,
         "frame": frame,
         "grasps": grasps,
+        "fallback_grasps": fallback,
         "diagnostics": diagnostics(result),
         "timing_ms": {k: round(v, 3) for k, v in result.timing_ms.items()},
         "models": result.models,
@@ -206,6 +215,7 @@ def _funnel(result: PlanResult) -> list[dict]:
         ("suppressed", "were suppressed as near-duplicates of better grasps"),
         ("contact_check_removed", "failed the contact check on the raw points"),
         ("verification_removed", "failed the exact collision check"),
+        ("fallback_grasps", "collision-free grasps from below the cut are in fallback_grasps"),
     ]
     for key, words in rows:
         if key in c:

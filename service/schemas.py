@@ -285,6 +285,12 @@ class Diagnostic(BaseModel):
     count: int | float | None = Field(None, description="the number the message is about")
 
 
+class FallbackGraspOut(GraspOut):
+    """A grasp from below the confidence cut (request option ``fallback``)."""
+
+    below_cut: Literal[True] = Field(description="always true: the ranking predicts a failure")
+
+
 class PlanResponse(BaseModel):
     """The body of ``POST /v1/grasps``, identical to ``multigrasp plan --json``."""
 
@@ -292,6 +298,10 @@ class PlanResponse(BaseModel):
     hand: str
     frame: Literal["camera", "world"] = Field(description="the frame of every returned pose")
     grasps: list[GraspOut]
+    fallback_grasps: list[FallbackGraspOut] = Field(
+        description="with the request option fallback: N, up to N collision-free grasps from "
+        "below the confidence cut (never in grasps); empty otherwise"
+    )
     diagnostics: list[Diagnostic] = Field(
         description="why the answer is what it is; never empty when grasps is empty"
     )

@@ -53,7 +53,7 @@ def test_stage_lists_and_their_timings(planner: Planner, cloud):
         for cc in (True, False)
     }
     head = ["preprocess", "seeds", "representation", "decision"]
-    tail = ["verification", "second_pass", "contacts", "frame"]
+    tail = ["verification", "second_pass", "fallback", "contacts", "frame"]
     assert names["exploit", True] == [*head, "ranking", "candidates", "collision", *tail]
     assert names["explore", True] == [*head, "candidates", "collision", "verification",
                                       "contacts", "frame"]  # fmt: skip
@@ -310,3 +310,24 @@ def test_width_is_the_contact_width_and_opening_width_the_symmetric_opening(plan
     assert across_x.sum() >= 2
     np.testing.assert_allclose(width[across_x], 0.04, atol=0.006)
     assert (opening[across_x] - width[across_x] >= 0.002).all()  # margin + any off-centring
+
+
+def test_fallback_grasps_come_from_below_the_cut_in_their_own_list(planner: Planner, cloud):
+    """``fallback: N`` adds up to N collision-free grasps the cut dropped, never in ``grasps``,
+    each marked ``below_cut``; without it the list is empty and the answer is unchanged."""
+    kw = dict(camera_pose=cloud.camera_pose, **FAST)
+    refused = plan_response(planner.plan(cloud.points, min_score=1.0, fallback=3, **kw))
+    assert refused["grasps"] == [] and 1 <= len(refused["fallback_grasps"]) <= 3
+    assert all(g["below_cut"] and g["score"] < 1.0 for g in refused["fallback_grasps"])
+    assert all(g["collision_free"] for g in refused["fallback_grasps"])
+    scores = [g["score"] for g in refused["fallback_grasps"]]
+    assert scores == sorted(scores, reverse=True)
+    assert "fallback_grasps" in {d["code"] for d in refused["diagnostics"]}
+    schemas.PlanResponse.model_validate(refused)
+    plain = plan_response(planner.plan(cloud.points, top_k=3, **kw))
+    asked = plan_response(planner.plan(cloud.points, top_k=3, fallback=2, **kw))
+    assert plain["fallback_grasps"] == []
+    assert [g["hand_pose"] for g in asked["grasps"]] == [g["hand_pose"] for g in plain["grasps"]]
+    cut = asked["grasps"][-1]["score"] if asked["grasps"] else 1.0
+    assert all(g["score"] < 0.5 for g in asked["fallback_grasps"])  # the default cut, 0.5
+    assert cut >= 0.5

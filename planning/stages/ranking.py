@@ -31,6 +31,8 @@ class Rank:
                 scores = [s * term.weight(ctx, p) for s, p in zip(scores, ctx.parts, strict=True)]
         if self.cut is not None and self.cut.active(ctx):
             before = _seeds(scores[0])
+            if ctx.options.fallback > 0:  # what the cut drops is the fallback stage's input
+                ctx.below_cut = [self.cut.below(ctx, s) for s in scores]
             scores = [self.cut.apply(ctx, s) for s in scores]
             ctx.count("cut_removed_seeds", before - _seeds(scores[0]))
             ctx.count("min_score", self.cut.threshold(ctx))
