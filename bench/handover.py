@@ -104,7 +104,7 @@ def budget(frames: int, scenes: int = 3) -> tuple[str, dict]:
     text = (
         f"Clouds: {int(np.mean(points))} points on average (synthetic clutter, the simulator's "
         f"424×240 stream). Load average (1/5/15 min) before: {load_before}, after: {_load()} "
-        "on 2 cores shared with other jobs, so every number is inflated.\n\n"
+        "on 2 cores (a load above 1 inflates the wall times).\n\n"
         + table(["what", "runs", "median ms", "p90 ms"], rows)
         + f"\n\nUpdate / plan (medians): {np.median(u) / np.median(p):.3f}; the slowest update "
         f"({u.max():.0f} ms) against the fastest plan ({p.min():.0f} ms): "
