@@ -179,7 +179,7 @@ def main() -> int:
         f"{args.minutes:g} min at a fixed {args.plan_rate:g} plans/s (8000-point sample cloud) "
         f"+ {args.trial_rate:g} trial posts/s (every 10th a retried trial_id), one "
         f"`multigrasp serve` (default pool), SQLite store; ran {r['elapsed'] / 60:.1f} min. "
-        "Shared 2-core machine (other jobs running): latencies are inflated.\n\n"
+        "On a shared host other jobs inflate the latencies: read them with the load.\n\n"
         + table(["kind", "requests", "p50 ms", "p99 ms", "errors", "503 pool full"], rows)
         + "\n\n"
         + table(
