@@ -372,16 +372,7 @@ class AnalyticRepresentation:
         widths = np.zeros((m, a, d), np.float32)
         views = perturbed_views(normals[seed_index], 1, self.view_tilt)[:, 0].astype(np.float32)
         scores[keep], widths[keep], views[keep] = part.scores, part.widths, part.views
-        return Representation(
-            points=points[seed_index].astype(np.float32),
-            views=views,
-            scores=scores,
-            widths=widths,
-            angles=self.angles.copy(),
-            depths=self.depths.copy(),
-            seed_index=seed_index,
-            max_width=self.max_width,
-        )
+        return self._result(points[seed_index], views, scores, widths, seed_index)
 
     def _represent(
         self, points: np.ndarray, normals: np.ndarray, seed_index: np.ndarray, tree
@@ -501,16 +492,8 @@ class AnalyticRepresentation:
         finally:
             torch.set_num_threads(previous_threads)
 
-        return Representation(
-            points=seeds.astype(np.float32),
-            views=views[np.arange(m), best_view].astype(np.float32),
-            scores=scores,
-            widths=widths,
-            angles=self.angles.copy(),
-            depths=self.depths.copy(),
-            seed_index=seed_index,
-            max_width=self.max_width,
-        )
+        views = views[np.arange(m), best_view].astype(np.float32)
+        return self._result(seeds, views, scores, widths, seed_index)
 
     # ------------------------------------------------------------------ internals
 
@@ -543,11 +526,26 @@ class AnalyticRepresentation:
 
     def _empty(self, seeds: np.ndarray, seed_index: np.ndarray) -> Representation:
         a, d = self.num_angles, self.depths.shape[0]
+        empty = np.zeros((0, a, d), np.float32)
+        return self._result(
+            seeds.reshape(0, 3), np.zeros((0, 3), np.float32), empty, empty.copy(), seed_index
+        )
+
+    def _result(
+        self,
+        seeds: np.ndarray,
+        views: np.ndarray,
+        scores: np.ndarray,
+        widths: np.ndarray,
+        seed_index: np.ndarray,
+    ) -> Representation:
+        """The Representation of seeds (M,3) m with their views (M,3), scores and widths
+        (M,A,D), under this model's angles, depths and width limit."""
         return Representation(
-            points=seeds.astype(np.float32).reshape(0, 3),
-            views=np.zeros((0, 3), np.float32),
-            scores=np.zeros((0, a, d), np.float32),
-            widths=np.zeros((0, a, d), np.float32),
+            points=seeds.astype(np.float32),
+            views=views,
+            scores=scores,
+            widths=widths,
             angles=self.angles.copy(),
             depths=self.depths.copy(),
             seed_index=seed_index,
