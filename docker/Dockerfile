@@ -91,9 +91,14 @@ RUN set -eu; \
     mkdir -p /data; chown multigrasp:multigrasp /data
 
 COPY --from=build /opt/venv /opt/venv
-# Fail the build, not the first start, when a shared library is missing.
+# Fail the build, not the first start, when a shared library is missing. The import also
+# compiles the representation's numba kernels into their cache (owned by the server's user:
+# numba uses a cache directory only where it can write).
+ENV NUMBA_CACHE_DIR=/opt/numba-cache
 RUN PYTHONDONTWRITEBYTECODE=1 /opt/venv/bin/python -c \
-    "import open3d, torch, fcl, scipy, sqlalchemy, psycopg, multigrasp.service.app"
+    "import open3d, torch, fcl, scipy, sqlalchemy, psycopg, multigrasp.service.app, \
+    multigrasp.models.representation.kernels"; \
+    chown -R multigrasp:multigrasp /opt/numba-cache
 ENV PATH=/opt/venv/bin:$PATH \
     PYTHONUNBUFFERED=1 \
     PYTHONDONTWRITEBYTECODE=1 \

@@ -228,19 +228,19 @@ def test_many_seeds_deterministic(model, partial_box):
     np.testing.assert_allclose(np.linalg.norm(first.views, axis=1), 1.0, atol=1e-5)
 
 
-def test_chunks_blocks_and_threads_do_not_change_the_result(model, partial_box):
-    # chunk_size, block_size and num_threads only trade cache use and parallelism.
+def test_blocks_and_threads_do_not_change_the_result(model, partial_box):
+    # block_size and num_threads only trade parallelism.
     pts, nrm = partial_box
     seeds = np.arange(0, len(pts), 11)
     ref = model.represent(pts, nrm, seeds)
-    for chunk, block, threads in ((1, 1, 1), (7, 50, 2), (64, 64, 1), (16, 1024, 2)):
-        other = AnalyticRepresentation(chunk_size=chunk, block_size=block, num_threads=threads)
+    for block, threads in ((1, 1), (1, 2), (50, 2), (64, 1), (1024, 2)):
+        other = AnalyticRepresentation(block_size=block, num_threads=threads)
         rep = other.represent(pts, nrm, seeds)
         np.testing.assert_array_equal(rep.scores, ref.scores)
         np.testing.assert_array_equal(rep.widths, ref.widths)
         np.testing.assert_array_equal(rep.views, ref.views)
-    with pytest.raises(ValueError, match="chunk_size"):
-        AnalyticRepresentation(chunk_size=32, block_size=16)
+    with pytest.raises(ValueError, match="block_size"):
+        AnalyticRepresentation(block_size=0)
 
 
 def test_empty_seed_list(model):

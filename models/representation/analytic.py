@@ -52,10 +52,11 @@ line, and μ = |dy/dz|. The grasp is dropped when the score either μ gives is b
 antipodal floor.
 
 Implementation: one KD-tree query per call (K nearest within the slab's bounding radius on a
-``neighbour_voxel`` subsample of the cloud), then per chunk of seeds dense tensors over
-seeds × views × angles × neighbours; the depth axis comes from sorting each seed's neighbours by
-x once and one segmented max/min (numpy ``reduceat``) over depth buckets, with contact indices
-packed into the reduced integer keys.
+``neighbour_voxel`` subsample of the cloud), then, per block of seeds on a pool of worker
+threads, two compiled kernels (``kernels``): the contacts of every view, angle and depth (each
+neighbour assigned to its depth bucket once, then per angle one pass of integer max/min over
+keys that pack the quantised closing coordinate, the depth and the neighbour), and the scores
+and widths of every cell from its two contacts.
 """
 
 from __future__ import annotations
@@ -71,11 +72,9 @@ from multigrasp.errors import InvalidCloudError
 from multigrasp.models.voxels import DENSE_VOXEL_LIMIT, column_max, column_min
 
 from .base import DEPTHS, Representation, grasp_angles, view_axes
+from .kernels import contact_keys, contact_scores
 
-_QSCALE = 1.0e4  # key quantisation of y: 0.1 mm per step
-_QZERO = 2048  # key offset so every quantised y in the neighbourhood radius is positive
-_FAR = 1.0e3  # local x of padding neighbours: beyond every depth bucket
-_NEUTRAL = _QZERO * 1024  # key of y = 0 at sorted position 0
+_MIN_BLOCK = 32  # seeds per thread task at least: smaller tasks cost more than they share
 _NORMAL_VIEW_BONUS = 0.05  # score margin a tilted view needs to replace the inward normal
 _MIN_TANGENT = 0.003  # shortest / longest contact-to-contact segment taken as a boundary tangent
 _MAX_TANGENT = 0.03
@@ -165,12 +164,6 @@ def contact_friction(
     return mu
 
 
-def _inference(fn: Callable[[int, int], None], lo: int, hi: int) -> None:
-    """``fn(lo, hi)`` under ``torch.inference_mode`` (a thread-local mode: set it per worker)."""
-    with torch.inference_mode():
-        fn(lo, hi)
-
-
 def voxel_representatives(points: np.ndarray, voxel: float) -> np.ndarray:
     """One representative point per occupied voxel.
 
@@ -242,11 +235,9 @@ class AnalyticRepresentation:
         neighbour_voxel: voxel (metres) of the subsample the neighbourhoods are drawn from;
             None uses every input point (and the caller's tree).
         max_neighbours: K neighbours per seed (the seed included), at most 1024.
-        chunk_size: seeds per dense chunk (~chunk·V·A·K·12 bytes of temporaries). Smaller
-            chunks stay nearer the cache, which pays when other processes share the memory
-            bus (a collection worker); larger ones cost fewer calls (a multi-threaded plan).
-        block_size: seeds per per-cell pass (and per thread task), at least chunk_size.
-        num_threads: torch intra-op threads during ``represent``; None keeps torch's setting.
+        block_size: seeds per thread task, at least 1.
+        num_threads: worker threads of ``represent``; None takes torch's thread count (which
+            honours ``OMP_NUM_THREADS``).
     """
 
     name = "analytic-v1"
@@ -266,7 +257,6 @@ class AnalyticRepresentation:
         unknown_mu: float = 0.5,
         neighbour_voxel: float | None = 0.008,
         max_neighbours: int = 160,
-        chunk_size: int = 32,
         block_size: int = 512,
         num_threads: int | None = None,
     ):
@@ -275,8 +265,8 @@ class AnalyticRepresentation:
             raise ValueError("need num_angles >= 2 and strictly increasing depths")
         if not 8 <= max_neighbours <= 1024:
             raise ValueError("max_neighbours must be in [8, 1024]")
-        if not 1 <= chunk_size <= block_size:
-            raise ValueError("need 1 <= chunk_size <= block_size")
+        if block_size < 1:
+            raise ValueError("need block_size >= 1")
         if x_min >= depths[0]:
             raise ValueError("x_min must lie before the first depth")
         self.num_angles = int(num_angles)
@@ -292,7 +282,6 @@ class AnalyticRepresentation:
         self.unknown_mu = float(unknown_mu)
         self.neighbour_voxel = neighbour_voxel
         self.max_neighbours = int(max_neighbours)
-        self.chunk_size = int(chunk_size)
         self.block_size = int(block_size)
         self.num_threads = num_threads
         self.angles = grasp_angles(self.num_angles)
@@ -303,20 +292,29 @@ class AnalyticRepresentation:
         self._needed_radius = np.sqrt(lead**2 + half_reach**2 + self.finger_half_height**2)
         self.radius = float(self._needed_radius[-1]) + 1e-3
         self._edge_slack = float(neighbour_voxel or 0.005)
-        # Per-angle projection rows: y scaled into key units plus the key offset, then z.
-        cos = np.cos(self.angles).astype(np.float64)
-        sin = np.sin(self.angles).astype(np.float64)
-        proj = np.zeros((2 * self.num_angles, 3), np.float32)
         a = self.num_angles
-        proj[:a, 0], proj[:a, 1], proj[:a, 2] = cos * _QSCALE, sin * _QSCALE, _QZERO + 0.5
-        proj[a:, 0], proj[a:, 1] = -sin, cos
-        self._proj = torch.from_numpy(proj)
-        self._positions = torch.arange(self.max_neighbours, dtype=torch.int32) - _NEUTRAL
-        self._x_min_t = torch.tensor([self.x_min], dtype=torch.float32)
-        self._depths_t = torch.from_numpy(self.depths.copy())
+        self._cos = np.cos(self.angles.astype(np.float64)).astype(np.float32)
+        self._sin = np.sin(self.angles.astype(np.float64)).astype(np.float32)
         theta = np.arange(2 * a, dtype=np.float64) * np.pi / a
-        self._dir_cos = np.cos(theta).astype(np.float32)[:, None]  # directed angles, (2A,1)
-        self._dir_sin = np.sin(theta).astype(np.float32)[:, None]
+        self._dir_cos = np.cos(theta).astype(np.float32)  # directed angles, (2A,)
+        self._dir_sin = np.sin(theta).astype(np.float32)
+        # contact_scores' constants, each rounded to float32 once (as numpy rounds a Python
+        # float meeting a float32 array)
+        self._cell_params = np.array(
+            [
+                self.width_margin,
+                self.max_width,
+                self.min_side,
+                self._edge_slack,
+                self.in_plane_min,
+                self.unknown_mu,
+                self.x_min + 0.5 * self._edge_slack,
+                _MIN_TANGENT,
+                _MAX_TANGENT,
+                0.5 * self._edge_slack,
+            ],
+            np.float32,
+        )
 
     # ------------------------------------------------------------------ public API
 
@@ -422,27 +420,22 @@ class AnalyticRepresentation:
         best_view = np.empty((m,), np.int64)
         frames32 = frames.astype(np.float32)
         kc = np.empty((m, v, 2 * a, d), np.int32)
-        order = np.empty((m, v, k), np.int64)
         xs = np.empty((m, v, k), np.float32)
         ys = np.empty((m, v, k), np.float32)
         zs = np.empty((m, v, k), np.float32)
 
-        def dense(lo: int, hi: int) -> None:
+        def block(lo: int, hi: int) -> None:
             self._extremes(
                 rel[lo:hi],
                 pad[lo:hi],
                 frames32[lo:hi],
                 kc[lo:hi],
-                order[lo:hi],
                 xs[lo:hi],
                 ys[lo:hi],
                 zs[lo:hi],
             )
-
-        def finish(lo: int, hi: int) -> None:
             s, w = self._cells(
                 kc[lo:hi],
-                order[lo:hi],
                 xs[lo:hi],
                 ys[lo:hi],
                 zs[lo:hi],
@@ -460,37 +453,18 @@ class AnalyticRepresentation:
             widths[lo:hi] = w[rows, best]
             best_view[lo:hi] = best
 
-        # Seeds go in blocks (one per thread task): the dense stage per chunk, then the per-cell
-        # stage (cheap per element but many small steps: few large calls) once per block.
-        # Seeds are independent, so neither size nor the thread count changes a result.
-        # Blocks no larger than an even share per thread, so the threads finish together.
-        workers = max(1, min(threads, -(-m // self.chunk_size)))
+        # Seeds are independent, so neither the block size nor the thread count changes a
+        # result. Blocks run on a pool of worker threads (the compiled kernels hold no GIL),
+        # each no larger than an even share per thread, so the threads finish together.
+        workers = max(1, min(threads, -(-m // _MIN_BLOCK)))
         step = min(self.block_size, -(-m // workers))
         blocks = [(lo, min(lo + step, m)) for lo in range(0, m, step)]
-
-        def block(lo: int, hi: int) -> None:
-            for c in range(lo, hi, self.chunk_size):
-                dense(c, min(c + self.chunk_size, hi))
-            finish(lo, hi)
-
-        workers = min(workers, len(blocks))
-        previous_threads = torch.get_num_threads()
-        # Blocks run on a pool of single-threaded workers: every step (numpy's included) then
-        # uses all cores, and a core taken by another process slows one worker rather than
-        # stalling an OpenMP barrier.
-        torch.set_num_threads(1 if workers > 1 else threads)
-        try:
-            if workers > 1:
-                with ThreadPoolExecutor(
-                    workers, initializer=torch.set_num_threads, initargs=(1,)
-                ) as pool:
-                    list(pool.map(lambda b: _inference(block, *b), blocks))
-            else:
-                with torch.inference_mode():
-                    for b in blocks:
-                        block(*b)
-        finally:
-            torch.set_num_threads(previous_threads)
+        if workers > 1:
+            with ThreadPoolExecutor(min(workers, len(blocks))) as pool:
+                list(pool.map(lambda b: block(*b), blocks))
+        else:
+            for b in blocks:
+                block(*b)
 
         views = views[np.arange(m), best_view].astype(np.float32)
         return self._result(seeds, views, scores, widths, seed_index)
@@ -558,87 +532,30 @@ class AnalyticRepresentation:
         pad: np.ndarray,
         frames: np.ndarray,
         kc_out: np.ndarray,
-        order_out: np.ndarray,
         xs_out: np.ndarray,
         ys_out: np.ndarray,
         zs_out: np.ndarray,
     ) -> None:
-        """Contacts of a block of seeds for every view, angle and depth (the dense stage).
-
-        Args:
-            rel: (C,K,3) float32 neighbour positions relative to the seed (neighbour 0 = seed),
-                metres.
-            pad: (C,K) bool, padding slots.
-            frames: (C,V,3,3) float32 angle-0 view frames, rows x, y, z axes.
-            kc_out: (C,V,2A,D) int32, written: the contact key of each directed angle t
-                (t < A side +y of angle t, t >= A side -y of angle t-A) and depth,
-                ``(floor(y·1e4) + _QZERO) · 1024 + sorted position`` (y of angle t mod A).
-            order_out: (C,V,K) int64, written: neighbour slot of each sorted position.
-            xs_out, ys_out, zs_out: (C,V,K) float32, written: sorted neighbours' x, y, z in the
-                angle-0 view frame, metres.
-        """
-        c, k = rel.shape[:2]
-        v = frames.shape[1]
-        a, d = self.num_angles, self.depths.shape[0]
-        h = self.finger_half_height
-
-        fr = torch.from_numpy(frames)  # (C,V,3,3)
-        loc = torch.matmul(torch.from_numpy(rel)[:, None], fr.transpose(-1, -2))  # (C,V,K,3)
-        x = loc[..., 0].masked_fill(torch.from_numpy(pad)[:, None, :], _FAR)
-        # numpy's introsort is ~4x faster than torch.sort here and deterministic; ties in x
-        # need no particular order. Padding sorts last (x = _FAR, past every bucket), so its
-        # (y, z) is never read.
-        order_out[...] = np.argsort(x.numpy(), axis=-1)
-        order = torch.from_numpy(order_out)  # (C,V,K)
-        xs = torch.gather(x, 2, order)
-        yz = torch.gather(loc[..., 1:], 2, order[..., None].expand(c, v, k, 2))
-
-        # Bucket bounds along the sorted x: [x_min, d0], (d0, d1], ..., (d_{D-2}, d_{D-1}].
-        cuts = torch.cat([self._x_min_t.expand(c, v, 1), self._depths_t.expand(c, v, d)], -1)
-        bounds = torch.searchsorted(xs, cuts.contiguous(), right=True)
-        bounds[..., 0] = torch.searchsorted(xs, self._x_min_t.expand(c, v, 1).contiguous())[..., 0]
-        bnd = bounds.numpy()  # (C,V,D+1)
-
-        # One batched matmul gives, per angle, y scaled straight into key units (with the key
-        # offset riding on a constant row) and z for the slab test.
-        rows = torch.cat([yz.transpose(-1, -2), torch.ones(c, v, 1, k)], dim=2)  # (C,V,3,K)
-        out = torch.matmul(self._proj, rows)  # (C,V,2A,K)
-        # Keys relative to the neutral key (y = 0 at sorted position 0), int32:
-        # (floor(y key) - _QZERO) * 1024 + sorted position, written into one buffer whose last
-        # slot is the neutral key (0) that reduceat may land on.
-        n = c * v * a * k
-        buf = torch.empty(n + 1, dtype=torch.int32)
-        buf[n] = 0
-        keys = buf[:n].view(c, v, a, k)
-        q = out[:, :, :a].to(torch.int32)  # floor: the offset keeps it positive
-        torch.add(self._positions, q, alpha=1024, out=keys)
-        # Points outside the slab take the neutral key: neutral for both max and min because
-        # the seed (y = 0) is always in the first bucket, and a side whose extreme is y = 0 is
-        # infeasible whichever point it names. (A multiply by the mask is much faster than a
-        # masked fill.)
-        inside = np.abs(out.numpy()[:, :, a:]) <= h
-        keys.mul_(torch.from_numpy(inside))
-
-        flat = buf.numpy()
-        idx = (np.arange(c * v * a, dtype=np.int64) * k).reshape(c, v, a, 1) + bnd[:, :, None]
-        idx = idx.reshape(-1)
-        kmax = np.maximum.reduceat(flat, idx).reshape(c, v, a, d + 1)[..., :d]
-        kmin = np.minimum.reduceat(flat, idx).reshape(c, v, a, d + 1)[..., :d]
-        empty = (bnd[..., 1:] == bnd[..., :-1])[:, :, None, :]  # (C,V,1,D)
-        kmax = np.maximum.accumulate(np.where(empty, 0, kmax), axis=-1)
-        kmin = np.minimum.accumulate(np.where(empty, 0, kmin), axis=-1)
-
-        kc_out[:, :, :a] = kmax
-        kc_out[:, :, a:] = kmin
-        kc_out += np.int32(_NEUTRAL)
-        xs_out[...] = xs.numpy()
-        ys_out[...] = yz[..., 0].numpy()
-        zs_out[...] = yz[..., 1].numpy()
+        """Contacts of a block of seeds for every view, angle and depth (the dense stage,
+        :func:`kernels.contact_keys`; the arrays as documented there)."""
+        contact_keys(
+            rel,
+            pad,
+            frames,
+            self._cos,
+            self._sin,
+            self.depths,
+            np.float32(self.x_min),
+            np.float32(self.finger_half_height),
+            kc_out,
+            xs_out,
+            ys_out,
+            zs_out,
+        )
 
     def _cells(
         self,
         kc: np.ndarray,
-        order: np.ndarray,
         xs: np.ndarray,
         ys: np.ndarray,
         zs: np.ndarray,
@@ -646,10 +563,11 @@ class AnalyticRepresentation:
         frames: np.ndarray,
         safe_half: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Scores and widths of a block of seeds for every view from its contacts.
+        """Scores and widths of a block of seeds for every view from its contacts
+        (:func:`kernels.contact_scores`).
 
         Args:
-            kc, order, xs, ys, zs: as written by :meth:`_extremes`.
+            kc, xs, ys, zs: as written by :meth:`_extremes`.
             nrm: (C,K,3) float32 neighbour unit normals, cloud frame.
             frames: (C,V,3,3) float32 angle-0 view frames, rows x, y, z axes.
             safe_half: (C,D) float32 half-width (metres) up to which the neighbour list covers
@@ -659,132 +577,22 @@ class AnalyticRepresentation:
             scores (C,V,A,D) float32 and widths (C,V,A,D) float32 metres.
         """
         c, v = kc.shape[:2]
-        a, d = self.num_angles, self.depths.shape[0]
-        q = kc // 1024 - _QZERO
-        extreme = (q / _QSCALE).astype(np.float32)
-        extreme[:, :, a:] *= -1.0
-        pos = (kc % 1024).astype(np.int64)
-
-        e_pos, e_neg = extreme[:, :, :a], extreme[:, :, a:]
-        e_max = np.maximum(e_pos, e_neg)
-        raw_width = 2.0 * e_max + self.width_margin
-        feasible = (
-            (e_pos >= self.min_side)
-            & (e_neg >= self.min_side)
-            & (raw_width <= self.max_width)
-            # A truncated neighbour list hides what lies beyond it: an extreme reaching the
-            # covered edge may continue past it, so the cell's width is unknown.
-            & (e_max < safe_half[:, None, None, :] - self._edge_slack)
-        )
-        # Friction only matters where the cell is feasible (a small fraction of the cells):
-        # evaluate the two contacts of those cells only.
-        cells = np.flatnonzero(feasible)  # into (C·V, A, D)
-        cv, rest = np.divmod(cells, a * d)
-        ang, dep = np.divmod(rest, d)
-        mu = self._contact_mu(
-            pos,
-            order,
+        shape = (c, v, self.num_angles, self.depths.shape[0])
+        scores = np.empty(shape, np.float32)
+        widths = np.empty(shape, np.float32)
+        contact_scores(
+            kc,
             xs,
             ys,
             zs,
-            nrm,
+            np.ascontiguousarray(nrm),
             frames,
-            np.concatenate([cv, cv]),
-            np.concatenate([ang, ang + a]),
-            np.concatenate([dep, dep]),
+            np.ascontiguousarray(safe_half),
+            self._dir_cos,
+            self._dir_sin,
+            self.depths,
+            self._cell_params,
+            scores,
+            widths,
         )
-        mu_cell = np.maximum(mu[: cells.size], mu[cells.size :])
-        scores = np.zeros((c, v, a, d), np.float32)
-        scores.reshape(-1)[cells] = friction_score(mu_cell)
-        widths = np.minimum(raw_width, self.max_width).astype(np.float32)
         return scores, widths
-
-    def _contact_mu(
-        self,
-        pos: np.ndarray,
-        order: np.ndarray,
-        xs: np.ndarray,
-        ys: np.ndarray,
-        zs: np.ndarray,
-        nrm: np.ndarray,
-        frames: np.ndarray,
-        cv: np.ndarray,
-        t: np.ndarray,
-        dep: np.ndarray,
-    ) -> np.ndarray:
-        """Friction coefficient selected contacts need (the rule in the module docstring).
-
-        Args:
-            pos: (C,V,2A,D) int64 sorted position of each directed-angle contact.
-            order: (C,V,K) int64, neighbour slot of each sorted position.
-            xs, ys, zs: (C,V,K) float32, sorted neighbours' x, y, z in the angle-0 view frame,
-                metres.
-            nrm: (C,K,3) float32 neighbour unit normals, cloud frame.
-            frames: (C,V,3,3) float32 view frames, rows x, y, z axes.
-            cv, t, dep: (N,) int64 contacts to evaluate: seed·V + view, directed angle, depth.
-
-        Returns:
-            (N,) float32 μ ≥ 0 (large where the contact cannot hold).
-        """
-        c, v, t2, d = pos.shape
-        k = order.shape[2]
-        pos_flat = pos.reshape(-1)
-        xs, ys, zs = xs.reshape(-1), ys.reshape(-1), zs.reshape(-1)  # sorted, flat (C·V·K)
-        # Neighbour normals in every view frame, (C,V,K,2) (y, z), and along the seed's
-        # inward normal, (C,K): one small matmul each, then gathers.
-        fr = torch.from_numpy(frames)  # (C,V,3,3) rows x, y, z
-        nt = torch.from_numpy(nrm)
-        n_loc = torch.matmul(nt[:, None], fr[:, :, 1:].transpose(-1, -2)).numpy()
-        n_y = np.ascontiguousarray(n_loc[..., 0]).reshape(-1)
-        n_z = np.ascontiguousarray(n_loc[..., 1]).reshape(-1)
-        n_along = torch.matmul(nt, fr[:, 0, 0, :, None]).numpy().reshape(-1)
-        base = cv * k
-        # Sorted neighbour row of contact (cv, t', dep), as a flat index into pos.
-        row = cv * (t2 * d) + dep
-
-        def at(tt: np.ndarray) -> np.ndarray:
-            return base + pos_flat[row + tt * d]
-
-        here = at(t)
-        py, pz = ys[here], zs[here]
-        slot = order.reshape(-1)[here]
-        ny, nz = n_y[base + slot], n_z[base + slot]
-        along_seed = n_along[(cv // v) * k + slot]
-        ct, st = self._dir_cos[t, 0], self._dir_sin[t, 0]
-
-        # 1. Observed normal: angle to the outward closing direction (0, cos θ, sin θ).
-        cos_a = ny * ct + nz * st
-        sin_a = np.sqrt(np.maximum(1.0 - cos_a**2, 0.0))
-        mu_obs = np.where(cos_a > 1e-3, sin_a / np.maximum(cos_a, 1e-3), 1e3)
-        # Trust is judged against the seed's own inward normal (view 0), not the tilted view:
-        # tilting the approach does not change which surfaces the camera saw edge-on.
-        in_plane = np.sqrt(np.maximum(1.0 - along_seed**2, 0.0))
-        trusted = in_plane >= self.in_plane_min
-        # An extreme on the slab's top or bottom cut is not a silhouette edge: the surface
-        # runs on past the cut (a top face seen from a tilted view), so the finger meets that
-        # very surface and its observed normal decides.
-        px = xs[here]
-        tol = 0.5 * self._edge_slack
-        trusted |= (px >= self.depths[dep] - tol) | (px <= self.x_min + tol)
-
-        # 2. 2D boundary: one-sided tangents to the neighbouring directed angles' contacts.
-        mu_2d = np.full(t.shape, -1.0, np.float32)
-        for step in (1, -1):
-            i1, i2 = at((t - step) % t2), at((t - 2 * step) % t2)
-            uy, uz = ys[i1] - py, zs[i1] - pz
-            length = np.hypot(uy, uz)
-            # Coarse sampling often makes the neighbouring angle pick the same point; the next
-            # angle over still lies on this side of the boundary.
-            short = length < _MIN_TANGENT
-            if short.any():
-                uy = np.where(short, ys[i2] - py, uy)
-                uz = np.where(short, zs[i2] - pz, uz)
-                length = np.where(short, np.hypot(uy, uz), length)
-            along = np.abs(uy * ct + uz * st)
-            across = np.abs(-uy * st + uz * ct)
-            usable = (length >= _MIN_TANGENT) & (length <= _MAX_TANGENT)
-            side = along / np.maximum(across, 1e-6)
-            mu_2d = np.where(usable, np.maximum(mu_2d, side), mu_2d)
-        mu_2d = np.where(mu_2d < 0.0, self.unknown_mu, mu_2d)
-
-        return np.where(trusted, mu_obs, mu_2d).astype(np.float32)
