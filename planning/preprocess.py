@@ -173,7 +173,9 @@ def view_bounds(points: np.ndarray) -> np.ndarray | None:
     A depth camera's cloud of a table fills its image, so this is the view frustum: beyond it
     nothing was observed, free or not.
     """
-    front = points[points[:, 2] > 1e-6]
+    ahead = points[:, 2] > 1e-6
+    # a camera's cloud lies wholly in front of it: no copy then
+    front = points if ahead.all() else points[ahead]
     if len(front) == 0:
         return None
     u, v = _tangents(front)
@@ -380,7 +382,8 @@ def preprocess(
         raw_voxel=raw_voxel,
         camera_position=cam,
         up=up,
-        tree=cKDTree(vox),
+        # Unbalanced: half the build time; queries find the same points.
+        tree=cKDTree(vox, balanced_tree=False),
         voxel_size=voxel_size,
         # Only a cloud that holds a support plane is taken for a whole camera view.
         view=view_bounds(pts) if plane is not None else None,
