@@ -21,7 +21,7 @@ from multigrasp.errors import (
     InvalidCloudError,
     InvalidParameterError,
 )
-from multigrasp.models.voxels import DENSE_VOXEL_LIMIT, column_max, column_min
+from multigrasp.models.voxels import voxel_centroids
 
 #: Fewer points than this cannot hold a graspable object plus its support.
 MIN_POINTS = 10
@@ -233,29 +233,12 @@ def crop(points: np.ndarray, workspace: Workspace | None, camera_pose: np.ndarra
 
 
 def voxel_downsample(points: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
-    """Voxel-grid downsampling that keeps the point → voxel map.
+    """Voxel-grid downsampling that keeps the point → voxel map (``voxels.voxel_centroids``).
 
     points: (R,3) float32 metres. Returns centroids (N,3) float32 and voxel index (R,) int64.
-    Open3D's voxel_down_sample drops the map, which the exact collision check needs. A camera
-    cloud spans a bounded box, so a dense count over it (linear time) replaces the sort that
-    np.unique would need; very large boxes fall back to the sort.
+    Open3D's voxel_down_sample drops the map, which the exact collision check needs.
     """
-    keys = np.floor(points / voxel_size).astype(np.int64)
-    keys -= column_min(keys)
-    dims = column_max(keys) + 1
-    flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
-    n_cells = int(np.prod(dims))
-    if n_cells <= DENSE_VOXEL_LIMIT:
-        counts_all = np.bincount(flat, minlength=n_cells)
-        occupied = np.flatnonzero(counts_all)
-        lookup = np.zeros(n_cells, np.int64)
-        lookup[occupied] = np.arange(len(occupied))
-        inverse = lookup[flat]
-        counts = counts_all[occupied]
-    else:
-        _, inverse, counts = np.unique(flat, return_inverse=True, return_counts=True)
-    sums = np.stack([np.bincount(inverse, weights=points[:, k]) for k in range(3)], axis=1)
-    return (sums / counts[:, None]).astype(np.float32), inverse.astype(np.int64)
+    return voxel_centroids(points, voxel_size)
 
 
 def estimate_normals(

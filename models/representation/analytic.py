@@ -69,7 +69,7 @@ import torch
 from scipy.spatial import cKDTree
 
 from multigrasp.errors import InvalidCloudError
-from multigrasp.models.voxels import DENSE_VOXEL_LIMIT, column_max, column_min
+from multigrasp.models.voxels import first_per_voxel
 
 from .base import DEPTHS, Representation, grasp_angles, view_axes
 from .kernels import contact_keys, contact_scores
@@ -165,7 +165,7 @@ def contact_friction(
 
 
 def voxel_representatives(points: np.ndarray, voxel: float) -> np.ndarray:
-    """One representative point per occupied voxel.
+    """One representative point per occupied voxel (``voxels.first_per_voxel``).
 
     Real points (not centroids) are kept so that extremes are not pulled inwards and a voxel
     straddling an edge keeps one face's normal instead of a blend.
@@ -177,19 +177,7 @@ def voxel_representatives(points: np.ndarray, voxel: float) -> np.ndarray:
     Returns:
         (P,) int64 indices into ``points``, sorted, the first point of each voxel.
     """
-    cells = np.floor(points / voxel).astype(np.int64)
-    cells -= column_min(cells)
-    dims = column_max(cells) + 1
-    keys = (cells[:, 0] * dims[1] + cells[:, 1]) * dims[2] + cells[:, 2]
-    n_cells = int(np.prod(dims))
-    if n_cells > DENSE_VOXEL_LIMIT:
-        _, first = np.unique(keys, return_index=True)
-        return np.sort(first)
-    # A camera cloud spans a bounded box: the first point per cell by one pass over a dense
-    # grid (linear time) instead of np.unique's stable sort; the same indices.
-    first = np.full(n_cells, len(points), np.int64)
-    np.minimum.at(first, keys, np.arange(len(points), dtype=np.int64))
-    return np.sort(first[first < len(points)])
+    return first_per_voxel(points, voxel)
 
 
 def perturbed_views(normals: np.ndarray, num_views: int, tilt: float) -> np.ndarray:
