@@ -102,7 +102,9 @@ class PointFeatureEncoder(nn.Module):
 
     def forward(self, points: torch.Tensor) -> torch.Tensor:
         """points: (B,K,3) float32 → (B,A,D,2) float32."""
-        pooled = self.point_mlp(points).amax(dim=1)
+        # max(relu(h)) == relu(max(h)) exactly (relu is monotonic): pooling first applies the
+        # last ReLU to B rows instead of B·K.
+        pooled = torch.relu(self.point_mlp[:-1](points).amax(dim=1))
         return torch.sigmoid(self.out(pooled)).reshape(-1, self.num_angles, self.num_depths, 2)
 
 
