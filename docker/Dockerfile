@@ -57,6 +57,8 @@ COPY planning /src/planning
 COPY service /src/service
 COPY client /src/client
 COPY sim /src/sim
+COPY examples /src/examples
+COPY viewer /src/viewer
 RUN --mount=type=secret,id=pipconf --mount=type=secret,id=cacert \
     --mount=type=cache,target=/root/.cache/pip \
     set -eu; \

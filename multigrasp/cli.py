@@ -530,6 +530,9 @@ _EXTRAS = {
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["healthcheck"]:  # the container's probe: no torch import
+        return healthcheck.main(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
