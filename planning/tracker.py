@@ -33,6 +33,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from multigrasp.errors import InvalidParameterError, MultigraspError
@@ -99,6 +100,9 @@ class TrackerConfig:
             approach) only, of the association when ICP measured the motion (it is sharper
             than the 5 mm seed grid and the 15° angle steps, except about a flat face's normal
             or a cylinder's axis); without ICP, alpha and alpha_rot apply.
+        avoid_distance: with ``Tracker.start(avoid=...)`` (e.g. the points of the person's
+            hand in a hand-over), the first grasp is the best one whose grasp point lies at
+            least this far (m) from all of them.
     """
 
     seed_radius: float = 0.02
@@ -128,6 +132,7 @@ class TrackerConfig:
     icp_coarse_distance: float = 0.04
     keyframe_frames: int = 3
     anchor_fitness: float = 0.85
+    avoid_distance: float = 0.02
     icp_fitness: float = 0.6
     alpha_icp: float = 0.15
     alpha_inplane_icp: float = 0.0
@@ -319,6 +324,7 @@ class Tracker:
         camera_pose=None,
         workspace: dict | Workspace | None = None,
         target=None,
+        avoid=None,
         **plan_options,
     ) -> Track:
         """Plan on the first frame and track the best grasp, or the one nearest ``target``.
@@ -329,7 +335,12 @@ class Tracker:
             camera_pose: (4,4) camera → world, or None (the world is this camera frame).
             workspace: a box (world frame with a camera pose), cropped before planning.
             target: (3,) a point (m, camera frame) to grasp near, or None for the best grasp.
-            plan_options: more ``Planner.plan`` options (top_k is raised for a target).
+            avoid: (M,3) points (m, camera frame) not to grasp at (the person's hand in a
+                hand-over: a segmenter's mask); grasp points within
+                ``config.avoid_distance`` of any are passed over. They stay in the cloud, so
+                the plan's collision check still sees them.
+            plan_options: more ``Planner.plan`` options (top_k is raised for a target or
+                ``avoid``).
 
         The plan runs in the camera frame, without the pose, so candidates approach along the
         camera's view (an eye-in-hand camera looks where the hand goes) rather than from above.
@@ -348,13 +359,21 @@ class Tracker:
             if target.shape != (3,) or not np.isfinite(target).all():
                 raise InvalidParameterError("target must be a finite 3-vector (m)")
             plan_options.setdefault("top_k", 20)
+        if avoid is not None:
+            avoid = validate_cloud(avoid) if len(avoid) else np.zeros((0, 3), np.float32)
+            plan_options.setdefault("top_k", 50)  # the best grasps may all be on the hand
         result = self.planner.plan(pts, hand=hand, **plan_options)
         grasps = result.grasps
-        if len(grasps) == 0:
+        keep = np.ones(len(grasps), bool)
+        if avoid is not None and len(avoid) and len(grasps):
+            gap = cKDTree(avoid).query(grasps.translation)[0]
+            keep = gap >= self.config.avoid_distance
+        if not keep.any():
             raise NoGraspToTrackError("the first frame's plan returned no grasp to track")
-        k = 0
+        idx = np.flatnonzero(keep)
+        k = int(idx[0])  # grasps come best first
         if target is not None:
-            k = int(np.argmin(np.linalg.norm(grasps.translation - target, axis=1)))
+            k = int(idx[np.argmin(np.linalg.norm(grasps.translation[idx] - target, axis=1))])
         g = grasps.take(np.array([k]))
         G = np.eye(4)
         G[:3, :3], G[:3, 3] = g.rotation[0], g.translation[0]

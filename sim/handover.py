@@ -236,14 +236,23 @@ def human_path(rng: np.random.Generator, start: np.ndarray, toward: np.ndarray):
     return path, t_end
 
 
-def _palm(obj: SimObject, rest: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _palm(
+    obj: SimObject, rest: np.ndarray, away: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(half extents (3,), centre (3,), rotation (3,3)) in the object frame of the human palm
-    box under the object held in orientation ``rest`` (3,3, object → world): 9 × 8 × 2.5 cm,
-    level, touching the object's lowest point."""
+    box holding the object in orientation ``rest`` (3,3, object → world): 9 × 8 × 2.5 cm,
+    level, its long side along ``away`` (3,) unit (horizontal, from the robot to the person),
+    under the object's far half and touching its lowest point there. A person offering an
+    object holds it by the end away from the receiver and leaves the near end free for the
+    receiver's hand; a palm under the whole object would be where the robot grasps."""
     v = obj.mesh.convex_hull.vertices @ rest.T
     half = np.array([0.045, 0.04, 0.0125])
-    centre_world = np.array([0.0, 0.0, v[:, 2].min() - half[2] - 0.001])
-    return half, rest.T @ centre_world, rest.T
+    far = v[v @ away >= 0.0]
+    low = (far if len(far) else v)[:, 2].min()
+    centre_world = half[0] * away + np.array([0.0, 0.0, low - half[2] - 0.001])
+    yaw = math.atan2(away[1], away[0])
+    R_palm = Rotation.from_euler("z", yaw).as_matrix()
+    return half, rest.T @ centre_world, rest.T @ R_palm
 
 
 def _handover_xml(scene: Scene, hand: Hand, human: np.ndarray, palm: tuple) -> str:
@@ -273,15 +282,15 @@ class _Replan:
     def __init__(self, tracker):
         self.tracker = tracker
 
-    def start(self, points, camera_pose):
-        return self.tracker.start(points, camera_pose=camera_pose)
+    def start(self, points, camera_pose, avoid=None):
+        return self.tracker.start(points, camera_pose=camera_pose, avoid=avoid)
 
-    def update(self, track, points, camera_pose):
+    def update(self, track, points, camera_pose, avoid=None):
         from multigrasp.errors import MultigraspError
 
         t0 = time.perf_counter()
         try:
-            fresh = self.tracker.start(points, camera_pose=camera_pose)
+            fresh = self.tracker.start(points, camera_pose=camera_pose, avoid=avoid)
         except MultigraspError:  # no grasp in this frame, or too little of a cloud
             track.lost = True
             return track, True, (time.perf_counter() - t0) * 1000.0
@@ -341,7 +350,7 @@ def run_handover(
     camera = l515_camera()
     camera.pose = cam0
     scene = Scene([obj], [T_obj], make_table(), camera, seed)
-    palm = _palm(obj, R_obj)
+    palm = _palm(obj, R_obj, -toward)
     world = SimWorld(scene, hand, xml=_handover_xml(scene, hand, human, palm))
     path, t_final = human_path(rng, human, toward)
     m, d = world.model, world.data
@@ -353,26 +362,29 @@ def run_handover(
 
     result = HandoverResult(False, "timeout", obj.category, obj.name)
 
-    def render(noise_rng) -> tuple[np.ndarray, np.ndarray]:
-        """This instant's wrist-camera cloud (camera frame) and the camera pose."""
+    def render(noise_rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """This instant's wrist-camera cloud (camera frame), the camera pose, and the points
+        on the human hand (the mask a hand segmenter gives a real system)."""
         cam_pose = world.wrist_pose() @ cam_to_wrist
         camera.pose = cam_pose
         o = world.object_poses()[0]
         box = _box_mesh(d.geom_xpos[palm_geom], d.geom_xmat[palm_geom], m.geom_size[palm_geom])
         meshes = [obj.mesh.copy().apply_transform(o), box, scene.table]
         depth, ids = camera.render_depth(meshes, noise_rng)
-        return depth_to_cloud(depth, camera.intrinsics, ids)[0], cam_pose
+        cloud, labels = depth_to_cloud(depth, camera.intrinsics, ids)
+        return cloud, cam_pose, cloud[labels == 1]
 
     noise = np.random.default_rng([seed, 7])
-    points, cam_pose = render(noise)
+    points, cam_pose, person = render(noise)
     perception = _Replan(tracker) if method == "replan" else tracker
     try:
-        track = perception.start(points, camera_pose=cam_pose)
+        track = perception.start(points, camera_pose=cam_pose, avoid=person)
     except NoGraspToTrackError:
         result.reason = "no_grasp"
         return _finish(result, world, t_wall)
     # where the first grasp sits on the object: its pose relative to the object
     grasp_in_obj = np.linalg.inv(world.object_poses()[0]) @ track.pose
+    result.info.update(_grasp_site(obj, world, palm_geom, track.pose[:3, 3]))
     world.set_fingers(track.grasp.q_preshape[0])
     mujoco.mj_forward(m, d)
 
@@ -387,11 +399,12 @@ def run_handover(
     ctl = HandoverController(guard, cfg.phases)
     latency = float(cfg.latency[method])
     period = max(cfg.frame_dt, latency)
-    pending: list[tuple] = []  # (due, wrist, pre-grasp, lost, grasp point)
+    pending: list[tuple] = []  # (due, wrist, pre-grasp, lost, grasp point, captured)
     next_frame = 0.0
     # the first frame's answer is there at once (the human waits for the robot)
     wrist_T, pre_T = _wrists(track)
-    ctl.on_track(wrist_T, pre_T, False, stamp=0.0, point=track.pose[:3, 3].copy())
+    ctl.on_track(wrist_T, pre_T, False, stamp=0.0, point=track.pose[:3, 3].copy(), captured=0.0)
+    diag = _Diagnosis(world, palm_geom)
     try:
         while now() < cfg.max_time:
             t = now()
@@ -399,12 +412,12 @@ def run_handover(
             d.mocap_quat[human_mocap] = _quat(path(t)[:3, :3])
             if t >= next_frame:
                 next_frame += period
-                points, cam_pose = render(noise)
+                points, cam_pose, person = render(noise)
                 if method == ORACLE:
                     track.pose = world.object_poses()[0] @ grasp_in_obj
                     lost, ms, similarity = False, 0.0, 1.0
                 elif method == "replan":
-                    track, lost, ms = perception.update(track, points, cam_pose)
+                    track, lost, ms = perception.update(track, points, cam_pose, avoid=person)
                     similarity = 1.0
                 elif len(points) < 10:  # the view is empty (too close, or looking away)
                     lost, ms, similarity = True, 0.0, 0.0
@@ -422,7 +435,7 @@ def run_handover(
                     c = np.clip((np.trace(rel) - 1) / 2, -1, 1)
                     result.angle_errors.append(float(np.arccos(c)))
                 wrist_T, pre_T = _wrists(track)
-                pending.append((t + latency, wrist_T, pre_T, lost, track.pose[:3, 3].copy()))
+                pending.append((t + latency, wrist_T, pre_T, lost, track.pose[:3, 3].copy(), t))
                 if log is not None:
                     err = float(np.linalg.norm(track.pose[:3, 3] - truth[:3, 3]))
                     gap = np.linalg.norm(world.wrist_pose()[:3, 3] - pre_T[:3, 3])
@@ -432,21 +445,26 @@ def run_handover(
                                 round(err, 4), seen,
                                 round(float(gap), 3), guard.reason))  # fmt: skip
             while pending and pending[0][0] <= t + 1e-9:
-                _, wrist_T, pre_T, lost, point = pending.pop(0)
-                ctl.on_track(wrist_T, pre_T, lost, stamp=now(), point=point)
+                _, wrist_T, pre_T, lost, point, captured = pending.pop(0)
+                ctl.on_track(wrist_T, pre_T, lost, stamp=now(), point=point, captured=captured)
             if ctl.tick() == "close":
                 break
             run.tick()
+            diag.tick(ctl.phase, now())
         else:
             result.info["phase"] = ctl.phase
             result.info["guard"] = guard.reason
+            truth_wrist = world.object_poses()[0] @ grasp_in_obj @ track.wrist_in_grasp
+            result.info.update(diag.report(truth_wrist, track, ctl))
             return _finish(result, world, t_wall)
         result.info["closed_at"] = now()
         truth_wrist = world.object_poses()[0] @ grasp_in_obj @ track.wrist_in_grasp
         e_t, e_r = pose_error(world.wrist_pose(), truth_wrist)
         result.info["wrist_error_mm"] = round(1000 * e_t, 1)
         result.info["wrist_angle_error_deg"] = round(float(np.degrees(e_r)), 1)
+        result.info.update(diag.report(truth_wrist, track, ctl))
         touching = _close_and_release(run, world, track, grip, cfg, path, human_mocap, now)
+        result.info["palm_contact_closing"] = diag.palm_contact()
         result.info["touched_before_release"] = touching
         W = world.wrist_pose()
         touched = world.hand_contacts() & ~world.removed
@@ -468,6 +486,71 @@ def run_handover(
     return _finish(result, world, t_wall)
 
 
+class _Diagnosis:
+    """Why a hand-over fails, measured on the simulator's truth (never fed to the controller):
+    the object's speed over the last 0.3 s, and the ticks in which the robot hand touched the
+    human palm or the object before closing."""
+
+    def __init__(self, world: SimWorld, palm_geom: int):
+        self.world, self.palm = world, palm_geom
+        self.hist: list[tuple[float, np.ndarray]] = []
+        self.palm_ticks = {"pregrasp": 0, "approach": 0}
+        self.object_ticks = {"pregrasp": 0, "approach": 0}
+
+    def palm_contact(self) -> bool:
+        d, w = self.world.data, self.world
+        g1, g2 = d.contact.geom1[: d.ncon], d.contact.geom2[: d.ncon]
+        return bool(
+            np.any((g1 == self.palm) & w.is_hand_geom[g2])
+            or np.any((g2 == self.palm) & w.is_hand_geom[g1])
+        )
+
+    def tick(self, phase: str, t: float) -> None:
+        self.hist.append((t, self.world.object_poses()[0][:3, 3].copy()))
+        if len(self.hist) > 40:
+            self.hist.pop(0)
+        if phase in self.palm_ticks:
+            self.palm_ticks[phase] += int(self.palm_contact())
+            self.object_ticks[phase] += int(self.world.hand_contacts()[0])
+
+    def report(self, truth_wrist: np.ndarray, track, ctl) -> dict[str, Any]:
+        W = self.world.wrist_pose()
+        pre = truth_wrist @ np.linalg.inv(track.wrist_in_grasp) @ track.pregrasp_in_grasp
+        axis = truth_wrist[:3, 3] - pre[:3, 3]
+        axis /= max(np.linalg.norm(axis), 1e-9)
+        e = truth_wrist[:3, 3] - W[:3, 3]
+        recent = [p for t, p in self.hist if t >= self.hist[-1][0] - 0.3] if self.hist else []
+        span = 0.3 if len(recent) > 1 else 1.0
+        speed = float(np.linalg.norm(recent[-1] - recent[0]) / span) if len(recent) > 1 else 0.0
+        return {
+            "short_along_approach_mm": round(1000 * float(e @ axis), 1),
+            "lateral_mm": round(1000 * float(np.linalg.norm(e - (e @ axis) * axis)), 1),
+            "object_speed_mm_s": round(1000 * speed, 1),
+            "tracked_speed_mm_s": round(1000 * min(ctl.target_speed, 9.999), 1),
+            "palm_ticks": dict(self.palm_ticks),
+            "object_ticks_before_close": dict(self.object_ticks),
+        }
+
+
+def _grasp_site(obj: SimObject, world: SimWorld, palm_geom: int, point: np.ndarray) -> dict:
+    """Where the first plan's grasp point is (diagnostic): its distance (mm) to the object's
+    surface and to the human palm's."""
+    import trimesh
+
+    d = world.data
+    o = world.object_poses()[0]
+    local = np.linalg.inv(o) @ np.append(point, 1.0)
+    on_obj = float(np.abs(trimesh.proximity.signed_distance(obj.mesh, local[None, :3]))[0])
+    box = _box_mesh(
+        d.geom_xpos[palm_geom], d.geom_xmat[palm_geom], world.model.geom_size[palm_geom]
+    )
+    on_palm = float(np.abs(trimesh.proximity.signed_distance(box, point[None]))[0])
+    return {
+        "grasp_to_object_mm": round(1000 * on_obj, 1),
+        "grasp_to_palm_mm": round(1000 * on_palm, 1),
+    }
+
+
 def _wrists(track) -> tuple[np.ndarray, np.ndarray]:
     """(wrist, pre-grasp wrist) (4,4) world of a track's grasp now."""
     return track.pose @ track.wrist_in_grasp, track.pose @ track.pregrasp_in_grasp
@@ -483,17 +566,25 @@ def _close_and_release(run, world, track, grip: int, cfg, path, human_mocap: int
     speed = np.array([a.max_speed for a in world.hand.profile.actuators])
     T = float((np.abs(u1 - u0) / speed).max()) if len(u0) else 0.0
     d = world.data
-    held_at = path(now())
+
+    def human() -> None:  # the person goes on holding (its path: a tremor by now) meanwhile
+        H = path(now())
+        d.mocap_pos[human_mocap] = H[:3, 3]
+        d.mocap_quat[human_mocap] = _quat(H[:3, :3])
+
     t = 0.0
     while t < T + cfg.trial.close_dwell:
         t += run.dt
         s = min(t / T, 1.0) if T > 0 else 1.0
         d.ctrl[world.finger_act] = u0 + s * (u1 - u0)
+        human()
         run.tick()
     t = 0.0
     while t < cfg.release_delay:
         t += run.dt
+        human()
         run.tick()
+    held_at = path(now())
     touching = bool(world.hand_contacts()[0])
     d.eq_active[grip] = 0  # the human lets go, and takes the hand away (down, 10 cm)
     t = 0.0

@@ -4,9 +4,11 @@ Safety lives here, between the tracker and the arm, not in the simulator: whatev
 tracker says, the arm gets only commands that respect
 
 * a speed limit on the servo target (m/s and rad/s), lowered near the person (a linear ramp
-  from ``max_speed`` at ``slow_distance`` to ``near_speed`` at ``near_distance`` and closer);
-* a step limit per command, and a refusal of targets that jump (a tracker glitch or a switch
-  to another object is not chased);
+  from ``max_speed`` at ``slow_distance`` to ``near_speed`` at ``near_distance`` and closer;
+  the turn rate alike, ``max_angular_speed`` to ``near_angular_speed``);
+* a step limit per command in position and in rotation, and a refusal of targets that jump
+  (a tracker glitch or a switch to another object is not chased), predictions between frames
+  included;
 * a watchdog: no fresh target within ``watchdog_s`` stops the arm;
 * a stop while the track is ``lost``;
 * commands at the arm's own rate (``rate_hz``): ``ServoGuard.tick`` is called once per arm
@@ -14,10 +16,10 @@ tracker says, the arm gets only commands that respect
 
 :class:`HandoverController` runs the phases: servo to the tracked pre-grasp pose; once aligned
 there and the target is slow, servo along the approach to the tracked grasp pose; once aligned
-there, ``close`` (the caller closes the hand; the person lets go when it has closed). During
-the approach the grasp's orientation is held at its value when the approach began and only
-the tracked grasp point's motion is followed (close up, the camera sees too little of the
-object for its orientation). The
+there for a while and the target is still, ``close`` (the caller closes the hand; the person
+lets go when it has closed). The whole 6-D pose is followed, predicted from each frame's
+capture time over the latency with the target's windowed motion (:class:`TargetMotion`);
+``HandoverConfig(follow="point")`` holds the orientation from the approach on instead. The
 simulator's arm twin is driven through the same classes (``multigrasp.sim.handover``).
 
 Frames: every pose is the wrist (flange) in the arm's base frame, (4,4) float64, metres.
@@ -26,6 +28,7 @@ Frames: every pose is the wrist (flange) in the arm's base frame, (4,4) float64,
 from __future__ import annotations
 
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -59,7 +62,9 @@ class GuardLimits:
         max_speed: target speed far from the person.
         near_speed: target speed within ``near_distance`` of the person.
         near_distance, slow_distance: the slow-down ramp's ends (distance from wrist to person).
-        max_angular_speed: target turn rate.
+        max_angular_speed: target turn rate far from the person; near_angular_speed: within
+            ``near_distance`` (the same ramp as the speed).
+        max_turn_step: the most one command turns (rad), whatever the turn rate allows.
         max_step: the most one command moves (m), whatever the speed allows.
         max_target_jump: a new target this far (m) from the last one is refused: stop.
         watchdog_s: no fresh target for this long: stop.
@@ -71,6 +76,8 @@ class GuardLimits:
     near_distance: float = 0.12
     slow_distance: float = 0.35
     max_angular_speed: float = 1.2
+    near_angular_speed: float = 0.8
+    max_turn_step: float = 0.02
     max_step: float = 0.01
     max_target_jump: float = 0.10
     watchdog_s: float = 0.5
@@ -78,14 +85,24 @@ class GuardLimits:
     def __post_init__(self) -> None:
         if self.rate_hz <= 0 or self.max_speed <= 0 or self.near_speed <= 0:
             raise ValueError("rate and speeds must be positive")
+        if self.max_angular_speed <= 0 or self.near_angular_speed <= 0 or self.max_turn_step <= 0:
+            raise ValueError("turn rates and the turn step must be positive")
         if self.near_speed > self.max_speed or self.near_distance > self.slow_distance:
             raise ValueError("need near_speed <= max_speed and near_distance <= slow_distance")
+        if self.near_angular_speed > self.max_angular_speed:
+            raise ValueError("need near_angular_speed <= max_angular_speed")
 
     def speed_at(self, distance: float) -> float:
         """The speed limit (m/s) with the wrist ``distance`` (m) from the person."""
         span = max(self.slow_distance - self.near_distance, 1e-9)
         s = float(np.clip((distance - self.near_distance) / span, 0.0, 1.0))
         return self.near_speed + s * (self.max_speed - self.near_speed)
+
+    def turn_rate_at(self, distance: float) -> float:
+        """The turn-rate limit (rad/s) with the wrist ``distance`` (m) from the person."""
+        span = max(self.slow_distance - self.near_distance, 1e-9)
+        s = float(np.clip((distance - self.near_distance) / span, 0.0, 1.0))
+        return self.near_angular_speed + s * (self.max_angular_speed - self.near_angular_speed)
 
 
 class ServoGuard:
@@ -108,6 +125,7 @@ class ServoGuard:
         self.reason = "no target"  # why the last tick stopped ("" when it moved)
         self._command: np.ndarray | None = None
         self._stopped = True
+        self._frame_target: np.ndarray | None = None
 
     def set_target(
         self, T: np.ndarray, *, person=None, lost: bool = False, stamp=None, switch: bool = False
@@ -128,8 +146,30 @@ class ServoGuard:
             self.lost, self.reason = True, "target jumped"
             return False
         self.target, self.stamp, self.lost = T, now, bool(lost)
+        self._frame_target = T
         self.person = T[:3, 3].copy() if person is None else np.asarray(person, np.float64)
         return True
+
+    def predict(self, T: np.ndarray, *, person=None) -> bool:
+        """Between frames: move the servo target to a prediction (4,4) of where the last
+        frame's target is now. It keeps that frame's stamp (the watchdog still counts from the
+        last fresh frame) and its lost or jumped state; a prediction farther than
+        ``max_target_jump`` from that frame's target is refused and stops the arm. Returns
+        False when it was ignored or refused."""
+        if self.target is None or self.lost or self._frame_target is None:
+            return False
+        T = np.asarray(T, np.float64)
+        if np.linalg.norm(T[:3, 3] - self._frame_target[:3, 3]) > self.limits.max_target_jump:
+            self.lost, self.reason = True, "target jumped"
+            return False
+        self.target = T
+        if person is not None:
+            self.person = np.asarray(person, np.float64)
+        return True
+
+    def hold(self, reason: str) -> None:
+        """Stop the arm on purpose (e.g. while the hand closes): one ``stop``, then none."""
+        self._stop(reason)
 
     def tick(self) -> np.ndarray | None:
         """One arm cycle: send the next bounded command toward the target and return it, or
@@ -148,7 +188,8 @@ class ServoGuard:
         C = self._command
         dt = 1.0 / lim.rate_hz
         person = current[:3, 3] + lim.slow_distance if self.person is None else self.person
-        v = lim.speed_at(float(np.linalg.norm(current[:3, 3] - person)))
+        gap = float(np.linalg.norm(current[:3, 3] - person))
+        v, w = lim.speed_at(gap), lim.turn_rate_at(gap)
         delta = self.target[:3, 3] - C[:3, 3]
         dist = float(np.linalg.norm(delta))
         turn = Rotation.from_matrix(self.target[:3, :3] @ C[:3, :3].T).as_rotvec()
@@ -157,7 +198,8 @@ class ServoGuard:
         # the straight path between the poses, so an eye-in-hand camera that sees the target
         # at both ends keeps it in view in between
         step = min(v * dt, lim.max_step)
-        f = min(1.0, step / max(dist, 1e-12), lim.max_angular_speed * dt / max(angle, 1e-12))
+        turn_step = min(w * dt, lim.max_turn_step)
+        f = min(1.0, step / max(dist, 1e-12), turn_step / max(angle, 1e-12))
         out = np.eye(4)
         out[:3, 3] = C[:3, 3] + f * delta
         out[:3, :3] = Rotation.from_rotvec(f * turn).as_matrix() @ C[:3, :3]
@@ -179,94 +221,244 @@ def pose_error(A: np.ndarray, B: np.ndarray) -> tuple[float, float]:
     return d, float(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
+class TargetMotion:
+    """The tracked target's motion over a short window of stamped frames, and its prediction.
+
+    Each frame gives the grasp frame's pose (4,4, base frame) at the time its image was taken.
+    The velocity (m/s) is the least-squares slope of the grasp point over the last
+    ``window_s``; the spin (rad/s, base frame) is the rotation between the window's first and
+    last frames over their time apart. A window, not the last pair of frames: one noisy frame
+    (a tracker's jitter of a few millimetres at 10 Hz is 3-5 cm/s) neither fakes a motion that
+    holds the hand back nor hides one that makes it close on a moving object.
+
+    Args:
+        window_s: the window (s).
+        max_horizon_s: the prediction is extrapolated at most this far past the last frame
+            (s): beyond it a constant velocity is a guess, and a stale track must not carry the
+            arm along on its own.
+    """
+
+    def __init__(self, window_s: float = 0.3, max_horizon_s: float = 0.3):
+        self.window_s = float(window_s)
+        self.max_horizon_s = float(max_horizon_s)
+        self._frames: deque[tuple[float, np.ndarray]] = deque()
+
+    def add(self, stamp: float, pose: np.ndarray) -> None:
+        """A frame: its capture time (s) and the grasp frame (4,4)."""
+        if self._frames and stamp <= self._frames[-1][0]:
+            self._frames.clear()  # time went back (a restart): start the window again
+        self._frames.append((float(stamp), np.asarray(pose, np.float64).copy()))
+        while len(self._frames) > 2 and stamp - self._frames[0][0] > self.window_s:
+            self._frames.popleft()
+
+    def reset(self) -> None:
+        self._frames.clear()
+
+    @property
+    def last(self) -> tuple[float, np.ndarray] | None:
+        return self._frames[-1] if self._frames else None
+
+    def velocity(self) -> np.ndarray:
+        """(3,) m/s of the grasp point over the window (zeros with fewer than two frames)."""
+        if len(self._frames) < 2:
+            return np.zeros(3)
+        t = np.array([f[0] for f in self._frames])
+        p = np.array([f[1][:3, 3] for f in self._frames])
+        t = t - t.mean()
+        return (t @ (p - p.mean(axis=0))) / max(float(t @ t), 1e-12)
+
+    def spin(self) -> np.ndarray:
+        """(3,) rad/s rotation vector rate in the base frame over the window."""
+        if len(self._frames) < 2:
+            return np.zeros(3)
+        (t0, A), (t1, B) = self._frames[0], self._frames[-1]
+        turn = Rotation.from_matrix(B[:3, :3] @ A[:3, :3].T).as_rotvec()
+        return turn / max(t1 - t0, 1e-9)
+
+    def speed(self) -> float:
+        """The grasp point's speed (m/s) over the window; inf with fewer than two frames."""
+        return float(np.linalg.norm(self.velocity())) if len(self._frames) >= 2 else np.inf
+
+    def motion(self, now: float) -> np.ndarray:
+        """(4,4) the predicted rigid motion (base frame) from the last frame to ``now`` (s):
+        the grasp point moves by velocity · dt and the object turns about it by spin · dt."""
+        M = np.eye(4)
+        if len(self._frames) < 2:
+            return M
+        t_last, G = self._frames[-1]
+        dt = float(np.clip(now - t_last, 0.0, self.max_horizon_s))
+        R = Rotation.from_rotvec(self.spin() * dt).as_matrix()
+        c = G[:3, 3]
+        M[:3, :3] = R
+        M[:3, 3] = c + self.velocity() * dt - R @ c
+        return M
+
+
 @dataclass(frozen=True)
 class HandoverConfig:
-    """When the phases change (m, rad, m/s, s)."""
+    """When the phases change, and how the target is followed (m, rad, m/s, s).
+
+    Attributes:
+        align_distance, align_angle: aligned at the pre-grasp.
+        pregrasp_dwell_s: aligned at the pre-grasp this long before the approach starts.
+        max_target_speed: the approach starts only while the target (windowed) is slower.
+        close_distance, close_angle: the wrist is this near the grasp pose to close. Tight: the
+            servo converges onto the target, so the first instant inside a loose tolerance
+            is the approach still that far short of the grasp depth.
+        close_dwell_s: ... for this long without a break (several servo cycles and at least
+            one fresh frame: one lucky tick is not alignment).
+        close_target_speed: and the target (windowed) moves slower than this: the fingers
+            take about half a second to close, and what moves meanwhile escapes them.
+        speed_window_s: the target speed's window (``TargetMotion``).
+        lead_s: the target is predicted this far ahead of now (the servo's lag behind its
+            set-point); the perception latency is covered by predicting from each frame's
+            capture time.
+        max_horizon_s: the prediction's longest extrapolation past the last frame.
+        follow: ``"pose"``: the whole tracked pose (rotation too) through pre-grasp and
+            approach; ``"point"``: from the approach on, the orientation the approach began
+            with and only the grasp point's motion (for a tracker whose orientation is
+            unreliable close up).
+    """
 
     align_distance: float = 0.012
     align_angle: float = 0.12
-    pregrasp_dwell_s: float = 0.25  # aligned at the pre-grasp this long before the approach
-    max_target_speed: float = 0.08  # the approach starts only while the target moves slower
-    close_distance: float = 0.01
-    close_angle: float = 0.12
+    pregrasp_dwell_s: float = 0.25
+    max_target_speed: float = 0.08
+    close_distance: float = 0.005
+    close_angle: float = 0.08
+    close_dwell_s: float = 0.15
+    close_target_speed: float = 0.03
+    speed_window_s: float = 0.3
+    lead_s: float = 0.05
+    max_horizon_s: float = 0.3
+    follow: str = "pose"
+
+    def __post_init__(self) -> None:
+        if self.follow not in ("pose", "point"):
+            raise ValueError("follow must be 'pose' or 'point'")
 
 
 class HandoverController:
     """The hand-over phases over a :class:`ServoGuard`: ``"pregrasp"`` → ``"approach"`` →
     ``"close"``. Feed it each tracked frame (``on_track``) and call ``tick`` at the arm rate;
-    when ``tick`` returns ``"close"`` the caller closes the hand (the guard holds the arm)."""
+    when ``tick`` returns ``"close"`` the caller closes the hand (the guard holds the arm).
+
+    Every tick the target is the last tracked pose moved by the predicted motion of the
+    object (``TargetMotion``) from that frame's capture time to now + ``lead_s``: the arm
+    servoes onto where the grasp is, not where it was a latency ago, and the set-point moves
+    smoothly at the arm's rate instead of jumping at the camera's.
+    """
 
     def __init__(self, guard: ServoGuard, config: HandoverConfig | None = None):
         self.guard = guard
         self.config = config or HandoverConfig()
         self.phase = "pregrasp"
-        self.grasp: np.ndarray | None = None
+        self.motion = TargetMotion(self.config.speed_window_s, self.config.max_horizon_s)
+        self.grasp: np.ndarray | None = None  # this tick's (predicted) wrist target
         self.pregrasp: np.ndarray | None = None
-        self.target_speed = np.inf
+        self._frame: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # wrist, pre, G
+        self._stamp = -np.inf  # when the last frame arrived (the guard's watchdog)
+        self._lost = True
         self._aligned_since: float | None = None
-        self._last: tuple[float, np.ndarray] | None = None
-        self._frozen: tuple[np.ndarray, np.ndarray] | None = None
-        self._point: np.ndarray | None = None
+        self._frozen: tuple[np.ndarray, np.ndarray] | None = None  # follow="point"
+        self.close_info: dict[str, float] = {}
+
+    @property
+    def target_speed(self) -> float:
+        """The tracked grasp point's windowed speed (m/s)."""
+        return self.motion.speed()
 
     def on_track(
-        self, wrist: np.ndarray, pregrasp: np.ndarray, lost: bool, stamp=None, point=None
+        self,
+        wrist: np.ndarray,
+        pregrasp: np.ndarray,
+        lost: bool,
+        stamp=None,
+        point=None,
+        captured=None,
     ) -> None:
-        """The tracked grasp's wrist pose and pre-grasp wrist pose (4,4, base frame) of one
-        frame, whether the track is lost, and the tracked grasp point (3,) (default: the
-        wrist's position)."""
+        """One tracked frame: the grasp's wrist pose and pre-grasp wrist pose (4,4, base
+        frame), whether the track is lost, when it arrived (``stamp``, s; default now), the
+        tracked grasp point (3,) (default: the wrist's position) and when its image was
+        taken (``captured``, s; default ``stamp``)."""
         now = self.guard.clock() if stamp is None else float(stamp)
+        captured = now if captured is None else float(captured)
         wrist = np.asarray(wrist, np.float64)
-        if self._last is not None and not lost and now > self._last[0]:
-            step = np.linalg.norm(wrist[:3, 3] - self._last[1][:3, 3])
-            self.target_speed = float(step / (now - self._last[0]))
-        if not lost:
-            self._last = (now, wrist)
-        point = wrist[:3, 3] if point is None else np.asarray(point, np.float64)
-        if self.phase == "approach" and self._frozen is not None and not lost:
-            # at close range the camera sees a sliver of the object and its orientation
-            # estimate degrades: keep the pose the approach began with and follow only the
-            # grasp point's motion since
+        pregrasp = np.asarray(pregrasp, np.float64)
+        G = wrist.copy()
+        G[:3, 3] = wrist[:3, 3] if point is None else np.asarray(point, np.float64)
+        self._stamp, self._lost = now, bool(lost)
+        if lost:
+            self.guard.set_target(self.guard.target if self.guard.target is not None else wrist,
+                                  lost=True, stamp=now)  # fmt: skip
+            return
+        self.motion.add(captured, G)
+        self._frame = (wrist, pregrasp, G)
+        self._retarget(now, fresh=True)
+
+    def _retarget(self, now: float, fresh: bool = False) -> None:
+        """Predict this instant's wrist and pre-grasp targets and hand one to the guard."""
+        if self._frame is None or self._lost:
+            return
+        wrist, pregrasp, G = self._frame
+        M = self.motion.motion(now + self.config.lead_s)
+        grasp, pre = M @ wrist, M @ pregrasp
+        if self.config.follow == "point" and self._frozen is not None:
+            # keep the orientation the approach began with; follow the grasp point only
             base, at = self._frozen
-            wrist = base.copy()
-            wrist[:3, 3] += point - at
-        self._point = point
-        self.grasp, self.pregrasp = wrist, np.asarray(pregrasp, np.float64)
-        target = self.pregrasp if self.phase == "pregrasp" else self.grasp
-        if self.phase != "close":
-            self.guard.set_target(target, person=wrist[:3, 3], lost=lost, stamp=now)
+            grasp = base.copy()
+            grasp[:3, 3] += (M @ G)[:3, 3] - at
+        self.grasp, self.pregrasp = grasp, pre
+        if self.phase == "close":
+            return
+        target = pre if self.phase == "pregrasp" else grasp
+        if fresh:
+            self.guard.set_target(target, person=grasp[:3, 3], stamp=self._stamp)
+        else:
+            self.guard.predict(target, person=grasp[:3, 3])
 
     def tick(self) -> str:
         """One arm cycle; returns the phase."""
         cfg = self.config
         if self.phase == "close" or self.grasp is None:
             if self.phase == "close":
-                self.guard._stop("closing")
+                self.guard.hold("closing")
+            else:
+                self.guard.tick()  # no target yet: the guard stops the arm
             return self.phase
+        now = self.guard.clock()
+        self._retarget(now)
         self.guard.tick()
         pose = np.asarray(self.guard.arm.pose(), np.float64)
-        now = self.guard.clock()
+        moving = self.motion.speed()
         if self.phase == "pregrasp":
             d, a = pose_error(pose, self.pregrasp)
             ok = d < cfg.align_distance and a < cfg.align_angle and not self.guard.lost
-            if not ok:
-                self._aligned_since = None
-            elif self._aligned_since is None:
-                self._aligned_since = now
-            elif (
-                now - self._aligned_since >= cfg.pregrasp_dwell_s
-                and self.target_speed < cfg.max_target_speed
-            ):
-                self.phase = "approach"
-                self._frozen = (self.grasp.copy(), self._point.copy())
+            if self._dwell(ok, now, cfg.pregrasp_dwell_s) and moving < cfg.max_target_speed:
+                self.phase, self._aligned_since = "approach", None
+                if cfg.follow == "point":
+                    at = self.motion.motion(now + cfg.lead_s) @ self._frame[2]
+                    self._frozen = (self.grasp.copy(), at[:3, 3].copy())
                 self.guard.set_target(
-                    self.grasp, person=self.grasp[:3, 3], stamp=self.guard.stamp, switch=True
+                    self.grasp, person=self.grasp[:3, 3], stamp=self._stamp, switch=True
                 )
         elif self.phase == "approach":
             d, a = pose_error(pose, self.grasp)
-            if d < cfg.close_distance and a < cfg.close_angle and not self.guard.lost:
+            ok = d < cfg.close_distance and a < cfg.close_angle and not self.guard.lost
+            if self._dwell(ok, now, cfg.close_dwell_s) and moving < cfg.close_target_speed:
                 self.phase = "close"
-                self.guard._stop("closing")
+                self.close_info = {"distance": d, "angle": a, "target_speed": moving, "t": now}
+                self.guard.hold("closing")
         return self.phase
+
+    def _dwell(self, ok: bool, now: float, need_s: float) -> bool:
+        """Whether ``ok`` has held without a break for ``need_s`` (s) up to ``now``."""
+        if not ok:
+            self._aligned_since = None
+            return False
+        if self._aligned_since is None:
+            self._aligned_since = now
+        return now - self._aligned_since >= need_s
 
 
 __all__ = [
@@ -275,5 +467,6 @@ __all__ = [
     "HandoverController",
     "ServoArm",
     "ServoGuard",
+    "TargetMotion",
     "pose_error",
 ]
