@@ -118,6 +118,7 @@ def budget(frames: int, scenes: int = 3) -> tuple[str, dict]:
 def handovers(trials: int, seed: int, methods: list[str]) -> tuple[str, dict]:
     objects = handover_objects("builtin", trials, seed)
     tracker = Tracker()
+    load_before = _load()
     summaries = {}
     for method in methods:
         results = []
@@ -129,7 +130,7 @@ def handovers(trials: int, seed: int, methods: list[str]) -> tuple[str, dict]:
         summaries[method] = summarize(results)
     cats = sorted(next(iter(summaries.values()))["categories"])
     header = ["method", "success %", *cats, "err median mm", "err p90 mm", "lost %",
-              "update ms (median)"]  # fmt: skip
+              "update ms (median)", "closed", "wrist error at close mm (median)"]  # fmt: skip
     rows = []
     for method, s in summaries.items():
         e = s["tracking_error_mm"]
@@ -138,7 +139,8 @@ def handovers(trials: int, seed: int, methods: list[str]) -> tuple[str, dict]:
             + [100 * s["categories"][c]["success_rate"] for c in cats]
             + [e["median"] if e["median"] is not None else "-",
                e["p90"] if e["p90"] is not None else "-",
-               100 * s["lost_fraction"], s["update_ms"]["median"] or "-"]
+               100 * s["lost_fraction"], s["update_ms"]["median"] or "-",
+               s["closed"], s["wrist_error_at_close_mm"]["median"] or "-"]
         )  # fmt: skip
     reasons = "; ".join(
         f"{m}: " + ", ".join(f"{k} {v}" for k, v in s["reasons"].items())
@@ -147,9 +149,10 @@ def handovers(trials: int, seed: int, methods: list[str]) -> tuple[str, dict]:
     text = (
         f"{trials} hand-overs per method, builtin categories in turn (seed {seed}, held out: "
         "development used seed 1), the same objects, paths and starts for every method. "
-        "Per-category columns are success %.\n\n"
-        + table(header, rows)
-        + f"\n\nOutcomes: {reasons}."
+        "Per-category columns are success %; closed: hand-overs in which the hand closed; the "
+        "wrist error at close is the true wrist-to-grasp distance then (simulator truth, a "
+        f"diagnostic). Load average (1/5/15 min) before: {load_before}, after: {_load()} on 2 "
+        "cores.\n\n" + table(header, rows) + f"\n\nOutcomes: {reasons}."
     )
     return text, summaries
 

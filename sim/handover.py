@@ -642,6 +642,8 @@ def summarize(results: list[HandoverResult]) -> dict[str, Any]:
     ang = np.array([e for r in results for e in r.angle_errors])
     ms = np.array([x for r in results for x in r.update_ms])
     frames = sum(r.frames for r in results)
+    # the true wrist-to-grasp distance when the hand closed (the execution's accuracy)
+    closed = [r.info["wrist_error_mm"] for r in results if "wrist_error_mm" in r.info]
 
     def stats(x: np.ndarray, scale: float) -> dict[str, float | None]:
         if len(x) == 0:
@@ -671,4 +673,6 @@ def summarize(results: list[HandoverResult]) -> dict[str, Any]:
         "lost_fraction": round(sum(r.lost_frames for r in results) / frames, 4) if frames else 0,
         "frames": frames,
         "update_ms": stats(ms, 1.0),
+        "closed": len(closed),
+        "wrist_error_at_close_mm": stats(np.array(closed) / 1000.0, 1000.0),
     }
