@@ -147,6 +147,8 @@ class ServoGuard:
             return False
         self.target, self.stamp, self.lost = T, now, bool(lost)
         self._frame_target = T
+        if lost:
+            self.reason = "lost"  # a jump before is no longer why the arm stands
         self.person = T[:3, 3].copy() if person is None else np.asarray(person, np.float64)
         return True
 
@@ -314,6 +316,11 @@ class HandoverConfig:
             set-point); the perception latency is covered by predicting from each frame's
             capture time.
         max_horizon_s: the prediction's longest extrapolation past the last frame.
+        max_frame_shift, max_frame_turn: a frame whose grasp frame is farther (m, rad) from
+            the prediction for its capture time is an outlier and not taken (a person's hand
+            moves an object by about 2.5 cm and 0.3 rad in a 0.1 s frame at most);
+            relock_frames: that many outliers in a row are taken as the target after all, the
+            motion estimate restarts, and an approach goes back to the pre-grasp.
         follow: ``"pose"``: the whole tracked pose (rotation too) through pre-grasp and
             approach; ``"point"``: from the approach on, the orientation the approach began
             with and only the grasp point's motion (for a tracker whose orientation is
@@ -331,6 +338,9 @@ class HandoverConfig:
     speed_window_s: float = 0.3
     lead_s: float = 0.05
     max_horizon_s: float = 0.3
+    max_frame_shift: float = 0.03
+    max_frame_turn: float = 0.5
+    relock_frames: int = 5
     follow: str = "pose"
 
     def __post_init__(self) -> None:
@@ -362,6 +372,7 @@ class HandoverController:
         self._aligned_since: float | None = None
         self._frozen: tuple[np.ndarray, np.ndarray] | None = None  # follow="point"
         self.close_info: dict[str, float] = {}
+        self.rejected = 0  # implausible frames in a row
 
     @property
     def target_speed(self) -> float:
@@ -387,14 +398,36 @@ class HandoverController:
         pregrasp = np.asarray(pregrasp, np.float64)
         G = wrist.copy()
         G[:3, 3] = wrist[:3, 3] if point is None else np.asarray(point, np.float64)
-        self._stamp, self._lost = now, bool(lost)
         if lost:
+            self._stamp, self._lost = now, True
             self.guard.set_target(self.guard.target if self.guard.target is not None else wrist,
                                   lost=True, stamp=now)  # fmt: skip
             return
+        if self._implausible(captured, G):
+            # an outlier (close up a tracker can flip the grasp frame or jump to another
+            # surface): not taken, so the prediction goes on and the guard's watchdog counts
+            # from the last frame that was; a run of them is a new lock, approached afresh
+            self.rejected += 1
+            if self.rejected < self.config.relock_frames:
+                return
+            self.motion.reset()
+            if self.phase == "approach":
+                self.phase, self._aligned_since, self._frozen = "pregrasp", None, None
+        self.rejected = 0
+        self._stamp, self._lost = now, False
         self.motion.add(captured, G)
         self._frame = (wrist, pregrasp, G)
         self._retarget(now, fresh=True)
+
+    def _implausible(self, captured: float, G: np.ndarray) -> bool:
+        """Whether a frame's grasp frame G (4,4) is farther from the motion's prediction for
+        its capture time than the object can have moved (``max_frame_*``)."""
+        last = self.motion.last
+        if last is None or self._lost:
+            return False
+        P = self.motion.motion(captured) @ last[1]
+        d, a = pose_error(P, G)
+        return d > self.config.max_frame_shift or a > self.config.max_frame_turn
 
     def _retarget(self, now: float, fresh: bool = False) -> None:
         """Predict this instant's wrist and pre-grasp targets and hand one to the guard."""
