@@ -3,14 +3,18 @@
 A scripted "human hand", a mocap body welded to the object (its grip), carries the object along
 a smooth random path at human speeds (moves of 4-12 cm at 0.08-0.25 m/s with turns of up to
 35°, pauses, then a slow final approach of 5-10 cm at 3-5 cm/s and a hold with a slight
-tremor). Its palm is a box under the object that the camera sees and the robot's fingers hit.
+tremor; it goes on holding while the fingers close). Its palm is a box under the object's far
+half (a person offering an object holds it by the end away from the receiver) that the camera
+sees and the robot's fingers hit; the first plan passes over grasps on it (the palm's points
+stand for a hand segmenter's mask: ``Tracker.start(avoid=...)``).
 The camera rides on the wrist (L515-like: 640×480 at 70°×55°, streamed at half resolution,
 near range 0.1 m), and the robot hand is not rendered (a real system filters its own fingers
 out of the cloud). The arm is the floating wrist of ``sim.physics``, driven through the
 executor's own guard and hand-over phases (``client.robots.handover``): it servoes to the
-tracked pre-grasp pose, then along the approach to the tracked grasp pose, and closes when
-aligned; the human lets go once the hand has closed; success = the object is still in the
-hand after the lift and shake of ``sim.trial``.
+tracked pre-grasp pose, then along the approach to the tracked grasp pose (the whole pose,
+predicted over the latency from each frame's capture time), and closes when aligned and still;
+the human lets go once the hand has closed; success = the object is still in the hand after
+the lift and shake of ``sim.trial`` (MuJoCo decides).
 
 Perception: every ``frame_dt`` the wrist camera renders a frame; the method's answer arrives
 ``latency`` seconds later (sim time): ``"similarity"`` (``planning.tracker``), ``"nearest"``

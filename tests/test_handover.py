@@ -285,7 +285,7 @@ def test_controller_closes_only_when_aligned_for_a_while_and_the_target_is_still
         return g, g @ _pose(-0.1)
 
     phases = _run(ctl, clock, sliding, 300)
-    assert "close" not in phases and ctl.target_speed == pytest.approx(0.05, abs=1e-6)
+    assert "close" not in phases and ctl.target_speed == pytest.approx(0.05, abs=1e-3)
     # the approach started (below max_target_speed) and the arm keeps up with the motion:
     # the prediction over the latency puts it on the grasp, not a frame behind it
     assert "approach" in phases

@@ -321,6 +321,7 @@ class HandoverConfig:
             moves an object by about 2.5 cm and 0.3 rad in a 0.1 s frame at most);
             relock_frames: that many outliers in a row are taken as the target after all, the
             motion estimate restarts, and an approach goes back to the pre-grasp.
+        smoothing: the alpha filter's gain on each frame (1: the frames as they are).
         follow: ``"pose"``: the whole tracked pose (rotation too) through pre-grasp and
             approach; ``"point"``: from the approach on, the orientation the approach began
             with and only the grasp point's motion (for a tracker whose orientation is
@@ -341,9 +342,12 @@ class HandoverConfig:
     max_frame_shift: float = 0.03
     max_frame_turn: float = 0.5
     relock_frames: int = 5
+    smoothing: float = 0.5
     follow: str = "pose"
 
     def __post_init__(self) -> None:
+        if not 0.0 < self.smoothing <= 1.0:
+            raise ValueError("smoothing must be in (0, 1]")
         if self.follow not in ("pose", "point"):
             raise ValueError("follow must be 'pose' or 'point'")
 
@@ -415,9 +419,29 @@ class HandoverController:
                 self.phase, self._aligned_since, self._frozen = "pregrasp", None, None
         self.rejected = 0
         self._stamp, self._lost = now, False
-        self.motion.add(captured, G)
-        self._frame = (wrist, pregrasp, G)
+        G_f = self._smoothed(captured, G)
+        # the hand's poses are fixed in the grasp frame: carry them with the smoothed frame
+        to_f = G_f @ np.linalg.inv(G)
+        self.motion.add(captured, G_f)
+        self._frame = (to_f @ wrist, to_f @ pregrasp, G_f)
         self._retarget(now, fresh=True)
+
+    def _smoothed(self, captured: float, G: np.ndarray) -> np.ndarray:
+        """An alpha filter on the grasp frame (4,4): the motion's prediction for the capture
+        time, moved ``smoothing`` of the way to the measurement (position and rotation). With
+        the motion predicted, a steady motion is followed without lag, and a tracker's
+        frame-to-frame jitter (millimetres, which at 10 Hz reads as centimetres per second)
+        neither shakes the arm nor holds the close gate shut."""
+        last = self.motion.last
+        a = self.config.smoothing
+        if last is None or a >= 1.0:
+            return G
+        P = self.motion.motion(captured) @ last[1]
+        out = np.eye(4)
+        out[:3, 3] = P[:3, 3] + a * (G[:3, 3] - P[:3, 3])
+        turn = Rotation.from_matrix(G[:3, :3] @ P[:3, :3].T).as_rotvec()
+        out[:3, :3] = Rotation.from_rotvec(a * turn).as_matrix() @ P[:3, :3]
+        return out
 
     def _implausible(self, captured: float, G: np.ndarray) -> bool:
         """Whether a frame's grasp frame G (4,4) is farther from the motion's prediction for
