@@ -360,7 +360,9 @@ class Tracker:
                 raise InvalidParameterError("target must be a finite 3-vector (m)")
             plan_options.setdefault("top_k", 20)
         if avoid is not None:
-            avoid = validate_cloud(avoid) if len(avoid) else np.zeros((0, 3), np.float32)
+            avoid = np.asarray(avoid, np.float32)
+            if avoid.ndim != 2 or avoid.shape[1] != 3 or not np.isfinite(avoid).all():
+                raise InvalidParameterError("avoid must be finite (M,3) points (m)")
             plan_options.setdefault("top_k", 50)  # the best grasps may all be on the hand
         result = self.planner.plan(pts, hand=hand, **plan_options)
         grasps = result.grasps
