@@ -119,6 +119,9 @@ def _add_sim_commands(sub) -> None:
         help="checkpoint root for --policy model|uncertain (DIR/<hand>/), default the shipped "
         "weights",
     )
+    col.add_argument(
+        "--categories", nargs="+", default=None, help="builtin categories only, e.g. bottle open"
+    )
     col.add_argument("--no-progress", action="store_true", help="no progress bar")
     col.set_defaults(func=_cmd_sim_collect)
 
@@ -208,7 +211,7 @@ def _cmd_sim_collect(args) -> int:
             file=sys.stderr,
         )
         return 2
-    if not _check_objects(args.objects):
+    if not _check_objects(args.objects, args.categories):
         return 2
     st = collect(
         args.out,
@@ -220,6 +223,7 @@ def _cmd_sim_collect(args) -> int:
         progress=not args.no_progress,
         policy=args.policy,
         weights=args.weights,
+        categories=args.categories,
     )
     rate = f"{st.successes / st.seen:.1%}" if st.seen else "n/a"
     print(

@@ -10,7 +10,7 @@ import sys
 
 
 def _cmd_render(args) -> int:
-    from multigrasp.sim.objects import CATEGORIES
+    from multigrasp.sim.objects import ALL_CATEGORIES as CATEGORIES
     from multigrasp.sim.render import render_cloud, write_sample
 
     if args.num_objects < 1 or (args.max_points is not None and args.max_points < 100):
@@ -67,7 +67,8 @@ def register(sim_subparsers) -> None:
         "--categories",
         nargs="+",
         default=None,
-        help="builtin categories to draw from (default all six, e.g. household adversarial)",
+        help="builtin categories to draw from (default the six mixed ones; also bottle, open, "
+        "flat, scanned)",
     )
     r.add_argument("--seed", type=int, default=0, help="scene seed: same seed, same cloud")
     r.add_argument(

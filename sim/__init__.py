@@ -5,11 +5,21 @@ Open3D, and is deterministic under a seed.
 """
 
 from .camera import DepthCamera, DepthNoise, depth_to_cloud, look_at
-from .objects import CATEGORIES, SimObject, load_objects, make_object, stable_poses
+from .objects import (
+    ALL_CATEGORIES,
+    CATEGORIES,
+    CLEARING_CATEGORIES,
+    SimObject,
+    load_objects,
+    make_object,
+    stable_poses,
+)
 from .scenes import Scene, SceneCloud, make_scene, make_table
 
 __all__ = [
+    "ALL_CATEGORIES",
     "CATEGORIES",
+    "CLEARING_CATEGORIES",
     "DepthCamera",
     "DepthNoise",
     "Scene",

@@ -70,7 +70,10 @@ def bench(
         ``ranking`` (the planner's ``models["ranking"]``: explore, decision-model or
         antipodal-prior), ``scenes``, ``seed``, ``objects``, ``objects_total``, ``picked``
         (objects lifted off), ``cleared_plates``, ``no_grasp`` (attempts without a grasp),
-        ``reasons`` (trial outcomes), ``sim_hours``, ``gap_s``, ``wall_s``, ``workers``,
+        ``reasons`` (trial outcomes), ``no_grasp_stages`` (attempts without a grasp by the
+        planner stage that ran out, ``clearing.no_grasp_stage``), ``fallback_stages`` (the
+        same for the fallback trials' first plan), ``left`` ({object name: instances not
+        picked}), ``sim_hours``, ``gap_s``, ``wall_s``, ``workers``,
         ``trials_per_s`` (wall clock, all workers) and ``trials_per_s_per_worker``.
     """
     pol = POLICIES[policy]
@@ -150,6 +153,9 @@ def summarise(
         "picked": picked,
         "cleared_plates": sum(p.picked == p.num_objects for p in plates),
         "no_grasp": sum(not a.executed for a in atts),
+        "no_grasp_stages": dict(sorted(Counter(a.why for a in atts if not a.executed).items())),
+        "fallback_stages": dict(sorted(Counter(a.why for a in fell).items())),
+        "left": _left(plates),
         "reasons": dict(sorted(Counter(a.reason for a in done).items())),
         "sim_hours": sim_s / 3600.0,
         "gap_s": GAP_S,
@@ -189,6 +195,16 @@ def _per_category(plates: list[Plate], done: list) -> dict[str, dict]:
             "completion": picked[c] / n if n else 0.0,
         }
     return out
+
+
+def _left(plates: list[Plate]) -> dict[str, int]:
+    """{object name: instances left on the plates when they ended} (not picked, not fallen
+    off is not told apart: both stay the cell's problem)."""
+    left: Counter = Counter()
+    for p in plates:
+        held = {a.held for a in p.attempts if a.success}
+        left.update(n for i, n in enumerate(p.names) if i not in held)
+    return dict(left.most_common())
 
 
 def _per_object(plates: list[Plate]) -> dict[str, dict]:
@@ -231,6 +247,8 @@ def format_report(r: dict) -> str:
             )
     lines += [
         f"outcomes: {', '.join(f'{k} {v}' for k, v in r['reasons'].items())}",
+        "no grasp, by the stage that ran out: "
+        + (", ".join(f"{k} {v}" for k, v in r.get("no_grasp_stages", {}).items()) or "none"),
         f"picks/hour {r['picks_per_hour']:.0f} (simulated trial time + {r['gap_s']} s per "
         f"attempt + planning; {r['picks_per_hour_robot']:.0f} without planning); plan median "
         f"{r['plan_ms_median']:.0f} ms",

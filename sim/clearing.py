@@ -39,7 +39,7 @@ from multigrasp.hands.hand import Hand, get_hand
 from multigrasp.models.features import seed_neighbourhoods
 
 from .camera import SIM_STREAM, DepthCamera
-from .objects import CATEGORIES, SimObject, load_objects
+from .objects import ALL_CATEGORIES, CATEGORIES, SimObject, load_objects
 from .physics import SimWorld
 from .scenes import REGION, TABLE_SIZE, Scene, _camera_pose, _place, make_scene, make_table
 from .trial import TrialGrasp, run_trial
@@ -128,7 +128,8 @@ class ObjectSource:
 
     Attributes:
         spec: ``"builtin"`` or a folder of OBJ/STL/PLY/URDF files.
-        categories: builtin categories to draw from (None: all six); builtin only.
+        categories: builtin categories to draw from (None: the six of ``CATEGORIES``; any of
+            ``ALL_CATEGORIES``); builtin only.
         tag: short, stable name of the set (part of every trial id): ``"builtin"`` (or
             ``"builtin-<categories>"``) or ``"dir-<hash of the files' relative paths and
             sizes>"``.
@@ -139,11 +140,13 @@ class ObjectSource:
 
     def __post_init__(self) -> None:
         if self.categories is not None:
-            unknown = sorted(set(self.categories) - set(CATEGORIES))
+            unknown = sorted(set(self.categories) - set(ALL_CATEGORIES))
             if not self.builtin:
                 raise ValueError("categories select builtin objects only")
             if unknown or not self.categories:
-                raise ValueError(f"unknown categories {unknown}; choose from {list(CATEGORIES)}")
+                raise ValueError(
+                    f"unknown categories {unknown}; choose from {list(ALL_CATEGORIES)}"
+                )
 
     @property
     def builtin(self) -> bool:
@@ -182,6 +185,10 @@ class Attempt:
         executed: a grasp was executed (False: ``reason == "no_grasp"``).
         fallback: the executed grasp came from below the confidence cut (``Policy.fallback``).
         success, reason: the trial's verdict (``TrialResult.reason`` or ``"no_grasp"``).
+        why: for an attempt without a grasp, the planner stage whose survivors ran out
+            (``no_grasp_stage``: ``surface``, ``width``, ``cone``, ``floor``, ``cut``,
+            ``collision``); for a fallback trial, why the cut was needed (the first plan's);
+            "" otherwise.
         target: scene index of the object the grasp aimed at (the label of the cloud point
             nearest the grasp centre), -1 if none; held: index of the object lifted, -1.
         target_name, target_category: that object's name and category ("" if none).
@@ -202,6 +209,7 @@ class Attempt:
     success: bool
     reason: str
     fallback: bool = False
+    why: str = ""
     target: int = -1
     held: int = -1
     target_name: str = ""
@@ -397,7 +405,7 @@ def _attempt(
         explore_types=policy.explore_types,
     )
     result = planner.plan(cloud.points, min_score=policy.min_score, **plan)
-    fallback = False
+    fallback, why = False, no_grasp_stage(result.counts) if len(result.grasps) == 0 else ""
     if len(result.grasps) == 0 and policy.fallback == "below-cut" and policy.mode == "exploit":
         # nothing passed the cut: the best grasp below it is still the model's best guess,
         # and its trial is the data the model lacks there
@@ -411,7 +419,8 @@ def _attempt(
     }
     g = result.grasps
     if len(g) == 0:
-        return Attempt(plate_index, k, -1, False, False, "no_grasp", **timing)
+        why = no_grasp_stage(result.counts)  # the last plan's (the fallback's, if it ran)
+        return Attempt(plate_index, k, -1, False, False, "no_grasp", why=why, **timing)
     if len(g) > 1:
         pick = int(np.random.default_rng(_sub_seed(scene_seed, k, 4)).integers(len(g)))
         g = g.take(np.array([pick]))
@@ -435,6 +444,7 @@ def _attempt(
         success=bool(res.success),
         reason=res.reason,
         fallback=fallback,
+        why=why,
         target=target,
         held=int(res.object_index),
         target_name=plate.names[target] if target >= 0 else "",
@@ -449,6 +459,28 @@ def _attempt(
         trial_wall_s=float(res.wall_time),
         **timing,
     )
+
+
+def no_grasp_stage(counts: dict) -> str:
+    """The planner stage whose survivors ran out, from a plan's ``counts`` (the order of
+    ``planning.response.diagnostics``): ``surface`` (no grasp point off the table), ``width``
+    (no parallel grasp the hand can close: wider than its span, or one-sided contacts),
+    ``cone`` (none approachable from above), ``floor`` (every cell below the antipodal floor
+    or the pre-shape table), ``cut`` (the confidence cut refused every cell, before or after
+    representing them), ``collision`` (every candidate hit the table, a neighbour or unseen
+    space, or failed verification)."""
+    if counts.get("seeds", 1) == 0:
+        return "surface"
+    if counts.get("seeds_feasible", 1) == 0:
+        return "cut" if counts.get("cut_pruned_seeds", 0) > 0 else "width"
+    if counts.get("seeds_in_cone", 1) == 0:
+        return "cone"
+    scored = counts.get("seeds_scored", 1)
+    if scored == 0:
+        return "floor"
+    if scored - counts.get("cut_removed_seeds", 0) <= 0:
+        return "cut"
+    return "collision"
 
 
 def _neighbourhood(points: np.ndarray, g, hand: Hand) -> np.ndarray:

@@ -185,6 +185,7 @@ def collect(
     on_trial: Callable[[Trial, bool], None] | None = None,
     policy: str = "explore",
     weights: str | None = None,
+    categories: tuple[str, ...] | None = None,
 ) -> CollectStats:
     """Collect the first ``trials`` trials of run ``seed`` into the store at ``out``.
 
@@ -202,6 +203,8 @@ def collect(
             (active), see the module doc.
         weights: checkpoint root of the model policy's decision model (``<weights>/<hand>``);
             None: the shipped one.
+        categories: builtin categories to draw objects from (None: the default six); they
+            are part of the trial ids (``builtin-<categories>``), so runs never collide.
 
     Raises:
         CheckpointError: ``policy="model"`` or ``"uncertain"`` without a usable checkpoint
@@ -220,7 +223,7 @@ def collect(
         _require_checkpoint(hand, weights)
     else:
         raise ValueError(f"unknown collection policy {policy!r}: 'explore', 'model' or 'uncertain'")
-    src = ObjectSource(objects)
+    src = ObjectSource(objects, tuple(categories) if categories else None)
     tag = src.tag
     stats = CollectStats()
     t0 = time.perf_counter()

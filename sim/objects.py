@@ -23,7 +23,9 @@ import trimesh
 from .decomposition import convex_parts
 
 __all__ = [
+    "ALL_CATEGORIES",
     "CATEGORIES",
+    "CLEARING_CATEGORIES",
     "KINDS",
     "MAX_SIZE",
     "MIN_SIZE",
@@ -42,6 +44,17 @@ CATEGORIES: tuple[str, ...] = (
     "adversarial",
 )
 
+#: The shapes a cell leaves on the plate (issue 22), at realistic sizes: bottles and long
+#: cylinders 5-8 cm across and 15-25 cm long (they mostly rest on their side), bowls and cups
+#: (open shapes, thin walls), flat boxes up to the hand's 10 cm span, and irregular
+#: scanned-like meshes (smoothly deformed, noisy surfaces). Kept out of ``CATEGORIES`` so that
+#: the default mixed plates, and every number measured on them, stay what they were;
+#: ``--categories`` selects them.
+CLEARING_CATEGORIES: tuple[str, ...] = ("bottle", "open", "flat", "scanned")
+
+#: Every builtin category.
+ALL_CATEGORIES: tuple[str, ...] = CATEGORIES + CLEARING_CATEGORIES
+
 #: Overall size range (largest bounding-box extent, m) of procedural objects.
 MIN_SIZE: float = 0.025
 MAX_SIZE: float = 0.36
@@ -55,6 +68,11 @@ _DENSITY: dict[str, tuple[float, float]] = {
     "toy": (150.0, 1000.0),
     "ragdoll": (50.0, 200.0),
     "adversarial": (300.0, 1200.0),
+    # filled and empty bottles; ceramic and plastic shells (solid wall volume); packaging
+    "bottle": (250.0, 900.0),
+    "open": (900.0, 2200.0),
+    "flat": (200.0, 700.0),
+    "scanned": (200.0, 900.0),
 }
 
 _SECTIONS = 40  # facets around round primitives: ~0.3 mm chord error at r = 4 cm
@@ -347,6 +365,134 @@ def _wedge(rng: np.random.Generator) -> Built:
     return m, [m]
 
 
+# --- the shapes left on the plate (``CLEARING_CATEGORIES``) -----------------------------------
+
+
+def _long_bottle(rng: np.random.Generator) -> Built:
+    """A bottle 5-8 cm across and 15-25 cm long: body, shoulder, neck (and its cap)."""
+    r, length = rng.uniform(0.025, 0.04), rng.uniform(0.15, 0.25)
+    rn = rng.uniform(0.3, 0.5) * r
+    hb = rng.uniform(0.55, 0.7) * length
+    z1 = hb + rng.uniform(0.5, 1.0) * r  # shoulder about as long as the radius
+    mesh = _revolve([(0.0, 0.0), (r, 0.0), (r, hb), (rn, z1), (rn, length), (0.0, length)])
+    body = _cylinder(r, hb, (0.0, 0.0, hb / 2))
+    shoulder = _hull(np.vstack([_ring(r, hb), _ring(rn, z1)]))
+    neck = _cylinder(rn, length - z1, (0.0, 0.0, (z1 + length) / 2))
+    return mesh, [body, shoulder, neck]
+
+
+def _long_cylinder(rng: np.random.Generator) -> Built:
+    """Thermos, can stack, sauce bottle without a neck: 5-8 cm across, 15-25 cm long."""
+    m = _cylinder(rng.uniform(0.025, 0.04), rng.uniform(0.15, 0.25))
+    return m, [m]
+
+
+def _spray(rng: np.random.Generator) -> Built:
+    """A spray can or squeeze bottle: a 5-8 cm cylinder and a narrower cap, 15-25 cm long."""
+    r, length = rng.uniform(0.025, 0.04), rng.uniform(0.15, 0.25)
+    hc, rc = rng.uniform(0.15, 0.25) * length, rng.uniform(0.6, 0.85) * r
+    hb = length - hc
+    # the cap sinks 1 mm into the body so the union is one body, never a shared face
+    mesh = _revolve([(0.0, 0.0), (r, 0.0), (r, hb), (rc, hb), (rc, length), (0.0, length)])
+    body = _cylinder(r, hb, (0.0, 0.0, hb / 2))
+    cap = _cylinder(rc, hc + 0.001, (0.0, 0.0, hb + hc / 2 - 0.0005))
+    return mesh, [body, cap]
+
+
+def _shell(outer: list[tuple[float, float]], wall: float, base: float, sectors: int) -> Built:
+    """An open vessel: the solid of revolution between an outer (r, z) profile (bottom to
+    rim, m) and the same profile moved ``wall`` inwards (its floor ``base`` up), with convex
+    parts for the physics: a base disc and ``sectors`` wall segments per profile segment (a
+    whole-hull part would fill the vessel's inside, the space a finger needs)."""
+    out = np.asarray(outer, dtype=float)
+    inner = out - [wall, 0.0]
+    inner[0, 1] = base  # the inside's floor
+    inner[:, 0] = np.maximum(inner[:, 0], 0.0)
+    profile = [(0.0, 0.0), *map(tuple, out), *map(tuple, inner[::-1]), (0.0, base)]
+    mesh = _revolve(profile)
+    parts = [_cylinder(out[0, 0], base, (0.0, 0.0, base / 2))]
+    step = 2.0 * np.pi / sectors
+    for k in range(sectors):
+        # the arcs overlap 10 % so neighbouring segments share volume, not just a face
+        t = np.array([k * step - 0.05 * step, (k + 1) * step + 0.05 * step])
+        for j in range(len(out) - 1):
+            rz = np.vstack([out[j : j + 2], inner[j : j + 2]])  # (4,2) corners in (r, z)
+            pts = [(r * np.cos(a), r * np.sin(a), z) for a in t for r, z in rz]
+            parts.append(_hull(np.asarray(pts)))
+    return mesh, parts
+
+
+def _bowl(rng: np.random.Generator) -> Built:
+    """A bowl 10-18 cm across and 4-8 cm deep with a 3-6 mm wall."""
+    rim, depth = rng.uniform(0.05, 0.09), rng.uniform(0.04, 0.08)
+    foot = rng.uniform(0.4, 0.6) * rim
+    wall = rng.uniform(0.003, 0.006)
+    mid = (foot + 0.8 * (rim - foot), 0.5 * depth)  # a rounded side, not a cone
+    return _shell([(foot, 0.0), mid, (rim, depth)], wall, wall, sectors=16)
+
+
+def _cup(rng: np.random.Generator) -> Built:
+    """A cup or glass 6-9 cm across and 7-12 cm tall with a 3-5 mm wall, slightly flared."""
+    r, h = rng.uniform(0.03, 0.045), rng.uniform(0.07, 0.12)
+    wall = rng.uniform(0.003, 0.005)
+    return _shell([(r * rng.uniform(0.8, 1.0), 0.0), (r, h)], wall, wall, sectors=12)
+
+
+def _large_flat_box(rng: np.random.Generator) -> Built:
+    """Flat packaging (a pizza-style or document box): 1.5-4 cm thin, up to the hand's
+    10 cm span across, 12-25 cm long."""
+    return _sorted_box(rng, (0.015, 0.04), (0.06, 0.10), (0.12, 0.25))
+
+
+def _tile(rng: np.random.Generator) -> Built:
+    """A square-ish flat box (a CD case, a tile): 1-3 cm thin, 6-10 cm on a side."""
+    a = rng.uniform(0.06, 0.10)
+    return _sorted_box(rng, (0.01, 0.03), (a, a), (a, 1.3 * a))
+
+
+def _scan_noise(rng: np.random.Generator, mesh: trimesh.Trimesh, amp: float) -> trimesh.Trimesh:
+    """``mesh`` (star-shaped about its centroid) remeshed to ~4 mm edges and moved radially by
+    smooth bumps (up to ~8 % of the radius) plus ``amp`` (m) of per-vertex noise: the lumpy,
+    grainy surface of a scan. Radial moves of a star-shaped mesh keep it watertight."""
+    v, f = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, max_edge=0.004)
+    c = v.mean(axis=0)
+    d = v - c
+    r = np.linalg.norm(d, axis=1, keepdims=True)
+    u = d / r
+    lobes = rng.normal(size=(3, 3))
+    lobes /= np.linalg.norm(lobes, axis=1, keepdims=True)
+    bump = (rng.uniform(0.02, 0.08, 3) * np.cos((u @ lobes.T) * rng.uniform(1, 3, 3))).sum(1)
+    scale = 1.0 + bump[:, None] + rng.normal(scale=amp, size=(len(v), 1)) / r
+    return trimesh.Trimesh(c + d * scale, f, process=True)
+
+
+def _scanned_lump(rng: np.random.Generator) -> Built:
+    """A scanned fruit, stone or stuffed shape: a noisy ellipsoid 4-12 cm long."""
+    m = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
+    m.apply_scale([rng.uniform(0.02, 0.06), rng.uniform(0.02, 0.045), rng.uniform(0.015, 0.04)])
+    m = _scan_noise(rng, m, rng.uniform(0.0003, 0.0012))
+    return m, [m.convex_hull]
+
+
+def _scanned_box(rng: np.random.Generator) -> Built:
+    """A scanned carton or block, bent and tapered: 5-15 cm long, noisy surface."""
+    m = _box((rng.uniform(0.02, 0.06), rng.uniform(0.04, 0.09), rng.uniform(0.05, 0.15)))
+    m = _scan_noise(rng, m, rng.uniform(0.0003, 0.0012))
+    v = m.vertices.copy()
+    # a small taper (one end narrower) and bend (the long axis curves): crushed packaging
+    v[:, :2] *= 1.0 + rng.uniform(-0.15, 0.15) * v[:, 2:3] / max(np.ptp(v[:, 2]), 1e-9)
+    v[:, 0] += rng.uniform(-1.0, 1.0) * v[:, 2] ** 2
+    m = trimesh.Trimesh(v, m.faces, process=True)
+    return m, [m.convex_hull]
+
+
+def _scanned_can(rng: np.random.Generator) -> Built:
+    """A scanned can, jar or tub: a noisy cylinder 4-10 cm across, 4-14 cm tall."""
+    m = _cylinder(rng.uniform(0.02, 0.05), rng.uniform(0.04, 0.14), sections=24)
+    m = _scan_noise(rng, m, rng.uniform(0.0003, 0.0012))
+    return m, [m.convex_hull]
+
+
 KINDS: dict[str, dict[str, Callable[[np.random.Generator], Built]]] = {
     "hardware": {"rod": _rod, "l_bracket": _l_bracket, "nut": _nut, "bolt": _bolt, "bar": _bar},
     "snack": {
@@ -365,6 +511,10 @@ KINDS: dict[str, dict[str, Callable[[np.random.Generator], Built]]] = {
     "toy": {"sphere": _toy_sphere, "capsule": _capsule, "cube": _cube, "combo": _combo},
     "ragdoll": {"blob": _blob, "plush": _plush},
     "adversarial": {"hull": _adv_hull, "union": _adv_union, "wedge": _wedge},
+    "bottle": {"bottle": _long_bottle, "cylinder": _long_cylinder, "spray": _spray},
+    "open": {"bowl": _bowl, "cup": _cup},
+    "flat": {"box": _large_flat_box, "tile": _tile},
+    "scanned": {"lump": _scanned_lump, "box": _scanned_box, "can": _scanned_can},
 }
 
 
@@ -398,7 +548,8 @@ def make_object(
 
     Args:
         rng: source of all randomness; the same state gives the same object.
-        category: one of ``CATEGORIES``; ``None`` picks one uniformly.
+        category: one of ``ALL_CATEGORIES``; ``None`` picks one of ``CATEGORIES`` uniformly
+            (the default mix predates ``CLEARING_CATEGORIES`` and keeps its draws).
         kind: a shape within the category (keys of ``KINDS[category]``); ``None`` picks one.
 
     Returns:
@@ -408,7 +559,7 @@ def make_object(
     if category is None:
         category = CATEGORIES[int(rng.integers(len(CATEGORIES)))]
     if category not in KINDS:
-        raise ValueError(f"unknown category {category!r}; expected one of {CATEGORIES}")
+        raise ValueError(f"unknown category {category!r}; expected one of {ALL_CATEGORIES}")
     kinds = KINDS[category]
     if kind is None:
         kind = sorted(kinds)[int(rng.integers(len(kinds)))]

@@ -1,0 +1,157 @@
+"""Why objects are left on the plate (issue 22, item 3), on development plates.
+
+Clears plates of each builtin category with the shipped model and the below-cut fallback
+(in this process, one worker) and records, for every attempt: whether the plan had a grasp
+and, if not, the planner stage that ran out (``clearing.no_grasp_stage``); for every executed
+grasp, where it was on its object: the distance (m) of the grasp point from the object's
+centre of mass along the object's long axis and across it, the angle (deg) between the
+closing direction and that axis, the approach's tilt from vertical, the grasp type, and the
+trial's outcome. Prints tables per category and writes the raw rows as JSON (``--json``).
+
+Development only: the default seed (101) is not a held-out seed.
+
+Usage: python bench/left_behind.py [--scenes 8] [--seed 101] [--categories bottle open ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import Counter, defaultdict
+from dataclasses import replace
+
+import numpy as np
+
+from multigrasp.hands.hand import get_hand
+from multigrasp.models.decision import WEIGHTS_DIR
+from multigrasp.planning.planner import Planner
+from multigrasp.sim import clearing
+from multigrasp.sim.objects import ALL_CATEGORIES
+
+
+def _long_axis(mesh) -> np.ndarray:
+    """(3,) unit principal axis of largest extent of a mesh (its own frame)."""
+    v = mesh.vertices - mesh.vertices.mean(0)
+    _, _, vt = np.linalg.svd(v, full_matrices=False)
+    return vt[0]
+
+
+def run(categories, scenes: int, seed: int, weights: str | None) -> list[dict]:
+    hand = get_hand("inspire")
+    planner = Planner(weights_dir=weights or WEIGHTS_DIR)
+    pol = replace(clearing.POLICIES["model"], fallback="below-cut")
+    rows: list[dict] = []
+    last: dict = {}
+    plan0 = planner.plan
+
+    def plan(points, **kw):
+        res = plan0(points, **kw)
+        last["g"] = res.grasps
+        return res
+
+    planner.plan = plan
+    run0 = clearing.run_trial
+
+    def run_trial(world, grasp, camera_pose, hand_, rng):
+        g = last["g"]
+        c_world = camera_pose[:3, :3] @ g.translation[0] + camera_pose[:3, 3]
+        rot = camera_pose[:3, :3] @ g.rotation[0]  # x approach, y closing
+        poses = world.object_poses()
+        live = np.flatnonzero(~world.removed)
+        d = [np.linalg.norm(poses[i][:3, 3] - c_world) for i in live]
+        i = int(live[int(np.argmin(d))])
+        obj = world.scene.objects[i]
+        axis = poses[i][:3, :3] @ _long_axis(obj.mesh)
+        off = c_world - poses[i][:3, 3]
+        along = float(abs(off @ axis))
+        res = run0(world, grasp, camera_pose, hand_, rng)
+        rows.append(
+            {
+                "category": obj.category,
+                "name": obj.name,
+                "size": obj.size,
+                "along_m": along,
+                "across_m": float(np.linalg.norm(off - (off @ axis) * axis)),
+                "close_axis_deg": float(np.degrees(np.arccos(min(1.0, abs(rot[:, 1] @ axis))))),
+                "tilt_deg": float(np.degrees(np.arccos(min(1.0, max(-1.0, -rot[2, 0]))))),
+                "type": hand.grasp_types[int(g.type_index[0])].name,
+                "score": float(g.score[0]),
+                "reason": res.reason,
+                "success": bool(res.success),
+            }
+        )
+        return res
+
+    clearing.run_trial = run_trial
+    try:
+        for cat in categories:
+            for k in range(scenes):
+                plate = clearing.clear_plate(seed, k, pol, planner, hand, categories=(cat,))
+                left = plate.num_objects - plate.picked
+                rows.append(
+                    {
+                        "category": cat,
+                        "plate": k,
+                        "objects": plate.num_objects,
+                        "left": left,
+                        "no_grasp": [a.why for a in plate.attempts if not a.executed],
+                        "fallback": [a.why for a in plate.attempts if a.fallback],
+                    }
+                )
+    finally:
+        clearing.run_trial = run0
+    return rows
+
+
+def report(rows: list[dict]) -> str:
+    trials = [r for r in rows if "reason" in r]
+    plates = [r for r in rows if "plate" in r]
+    out = []
+    by = defaultdict(list)
+    for r in trials:
+        by[r["category"]].append(r)
+    for cat in sorted({r["category"] for r in plates}):
+        ps = [p for p in plates if p["category"] == cat]
+        n, left = sum(p["objects"] for p in ps), sum(p["left"] for p in ps)
+        ng = Counter(w for p in ps for w in p["no_grasp"])
+        fb = Counter(w for p in ps for w in p["fallback"])
+        ts = by[cat]
+        ok = [t for t in ts if t["success"]]
+        bad = [t for t in ts if not t["success"]]
+        out.append(
+            f"{cat}: left {left}/{n}; trials {len(ts)}, ok {len(ok)}; outcomes "
+            f"{dict(Counter(t['reason'] for t in ts))}; no grasp by stage {dict(ng)}; "
+            f"fallback after {dict(fb)}"
+        )
+        for label, group in (("ok", ok), ("failed", bad)):
+            if group:
+                a = np.array([[t["along_m"], t["across_m"], t["close_axis_deg"], t["tilt_deg"]]
+                              for t in group])  # fmt: skip
+                out.append(
+                    f"  {label:>6}: median along {100 * np.median(a[:, 0]):.1f} cm, across "
+                    f"{100 * np.median(a[:, 1]):.1f} cm, closing vs long axis "
+                    f"{np.median(a[:, 2]):.0f} deg, tilt {np.median(a[:, 3]):.0f} deg; types "
+                    f"{dict(Counter(t['type'] for t in group).most_common(4))}"
+                )
+        names = Counter(t["name"] for t in bad)
+        out.append(f"  failed by object: {dict(names)}")
+    return "\n".join(out)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--scenes", type=int, default=8)
+    ap.add_argument("--seed", type=int, default=101)
+    ap.add_argument("--categories", nargs="+", default=list(ALL_CATEGORIES))
+    ap.add_argument("--weights", default=None)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    rows = run(args.categories, args.scenes, args.seed, args.weights)
+    print(report(rows))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(rows, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()
