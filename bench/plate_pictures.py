@@ -4,7 +4,7 @@ height), every returned grasp as its closing segment (the contact width, the gra
 dot; green above the confidence cut, orange the best ``fallback`` grasps below it), and a
 caption with the plan's ``no_grasp`` reason when there is none.
 
-Usage: python bench/plate_pictures.py --seed 101 --categories bottle --objects 4 --out docs/img/x.png
+Usage: python bench/plate_pictures.py --seed 101 --categories bottle --out docs/img/x.png
 """
 
 from __future__ import annotations

@@ -17,9 +17,7 @@ def _objects(category: str, kind: str, seed: int = 7):
     return [make_object(rng, category, kind) for _ in range(N)]
 
 
-@pytest.mark.parametrize(
-    "category,kind", [(c, k) for c in CLEARING_CATEGORIES for k in KINDS[c]]
-)
+@pytest.mark.parametrize("category,kind", [(c, k) for c in CLEARING_CATEGORIES for k in KINDS[c]])
 def test_clearing_shapes_are_watertight_single_bodies_with_convex_parts(category, kind):
     for obj in _objects(category, kind):
         m = obj.mesh
