@@ -36,7 +36,22 @@ def _long_axis(mesh) -> np.ndarray:
     return vt[0]
 
 
-def run(categories, scenes: int, seed: int, weights: str | None) -> list[dict]:
+def run(
+    categories,
+    scenes: int,
+    seed: int,
+    weights: str | None,
+    options: dict | None = None,
+    plane_clearance: float | None = None,
+) -> list[dict]:
+    """Clear ``scenes`` plates of each category; ``options``: plan options to override (a
+    development experiment, e.g. ``{"centroid_scale": 0.04}``); ``plane_clearance``: the
+    collision check's keep-out height above the support plane (m; None: its default)."""
+    from multigrasp.planning import collision
+
+    if plane_clearance is not None:
+        build = collision.build_collision_scene
+        collision.build_collision_scene = lambda scene, c=plane_clearance: build(scene, c)
     hand = get_hand("inspire")
     planner = Planner(weights_dir=weights or WEIGHTS_DIR)
     pol = replace(clearing.POLICIES["model"], fallback="below-cut")
@@ -45,7 +60,7 @@ def run(categories, scenes: int, seed: int, weights: str | None) -> list[dict]:
     plan0 = planner.plan
 
     def plan(points, **kw):
-        res = plan0(points, **kw)
+        res = plan0(points, **{**kw, **(options or {})})
         last["g"] = res.grasps
         return res
 
@@ -103,6 +118,43 @@ def run(categories, scenes: int, seed: int, weights: str | None) -> list[dict]:
     return rows
 
 
+def single_object_funnel(category: str, seeds: range, weights: str | None = None) -> dict:
+    """Plans (one each, no execution) on plates holding one object of ``category`` alone:
+    how many come back empty with the shipped cut, without it (``min_score`` 0), and without
+    it when the support plane is not an obstacle or when the observed points are not (the
+    plane test, then the point test, removed from the collision check): which of the cut, the
+    table and the object itself leaves it without a grasp. Development seeds only."""
+    from multigrasp.planning import collision
+    from multigrasp.sim.scenes import make_scene
+
+    hand = get_hand("inspire")
+    planner = Planner(weights_dir=weights or WEIGHTS_DIR)
+    build = collision.build_collision_scene
+    modes = {"cut": {}, "no cut": {"min_score": 0.0}, "no cut, no table": {"min_score": 0.0},
+             "no cut, no points": {"min_score": 0.0}}  # fmt: skip
+    empty = dict.fromkeys(modes, 0)
+    try:
+        for mode, kw in modes.items():
+
+            def patched(scene, plane_clearance=0.004, mode=mode):
+                cs = build(scene, plane_clearance)
+                if mode.endswith("no table"):
+                    cs.plane = None
+                if mode.endswith("no points"):
+                    cs.tree = None
+                return cs
+
+            collision.build_collision_scene = patched
+            for s in seeds:
+                cloud = make_scene(s, num_objects=1, categories=[category]).render()
+                res = planner.plan(cloud.points, camera_pose=cloud.camera_pose, hand=hand,
+                                   seed=s, top_k=1, num_seeds=512, **kw)  # fmt: skip
+                empty[mode] += len(res.grasps) == 0
+    finally:
+        collision.build_collision_scene = build
+    return {"plates": len(seeds), **empty}
+
+
 def report(rows: list[dict]) -> str:
     trials = [r for r in rows if "reason" in r]
     plates = [r for r in rows if "plate" in r]
@@ -145,8 +197,17 @@ def main() -> None:
     ap.add_argument("--categories", nargs="+", default=list(ALL_CATEGORIES))
     ap.add_argument("--weights", default=None)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--plane-clearance", type=float, default=None)
+    ap.add_argument("--single", type=int, default=0, help="single-object funnel on N seeds")
+    ap.add_argument("--option", nargs="*", default=[], metavar="KEY=VALUE", help="plan options")
     args = ap.parse_args()
-    rows = run(args.categories, args.scenes, args.seed, args.weights)
+    opts = {k: json.loads(v) for k, v in (o.split("=", 1) for o in args.option)}
+    if args.single:
+        for c in args.categories:
+            seeds = range(200, 200 + args.single)
+            print(c, single_object_funnel(c, seeds, args.weights), flush=True)
+        return
+    rows = run(args.categories, args.scenes, args.seed, args.weights, opts, args.plane_clearance)
     print(report(rows))
     if args.json:
         with open(args.json, "w") as fh:
