@@ -77,6 +77,26 @@ def test_bench_and_collect_refuse_a_folder_without_usable_objects(tmp_path, caps
     assert "not a directory" in capsys.readouterr().err and not db.exists()
 
 
+def test_no_grasp_stage_names_the_first_stage_that_ran_out():
+    from multigrasp.sim.clearing import no_grasp_stage
+
+    assert no_grasp_stage({"seeds": 0}) == "surface"
+    assert no_grasp_stage({"seeds": 9, "seeds_feasible": 0}) == "width"
+    assert no_grasp_stage({"seeds": 9, "seeds_feasible": 0, "cut_pruned_seeds": 9}) == "cut"
+    assert no_grasp_stage({"seeds": 9, "seeds_feasible": 5, "seeds_in_cone": 0}) == "cone"
+    assert no_grasp_stage({"seeds_scored": 0}) == "floor"
+    assert no_grasp_stage({"seeds_scored": 4, "cut_removed_seeds": 4}) == "cut"
+    assert no_grasp_stage({"seeds_scored": 4, "candidates": 4, "collision_removed": 4}) == (
+        "collision"
+    )
+
+
+def test_clearing_categories_select_plates_and_collect_ids(tmp_path):
+    _, scene = make_plate(SEED, 2, categories=("open", "flat"))
+    assert {o.category for o in scene.objects} <= {"open", "flat"}
+    assert ObjectSource("builtin", ("bottle",)).tag == "builtin-bottle"
+
+
 def test_bench_rejects_unknown_category_and_missing_weights(tmp_path, capsys):
     args = ["sim", "bench", "--scenes", "1", "--workers", "1"]
     assert main([*args, "--categories", "cutlery"]) == 2
@@ -273,9 +293,14 @@ def test_fallback_executes_the_best_grasp_below_the_cut_and_the_stop_rule_holds(
     none = bench("model", max_failures=2, **kw)
     assert none["trials"] == 0 and none["no_grasp"] == 2  # two empty plans end the plate
     assert none["fallback"] == "none" and none["max_failures"] == 2
+    # the cut is what ran out, and nothing was picked: every object is still there
+    assert none["no_grasp_stages"] == {"cut": 2}
+    assert sum(none["left"].values()) == none["objects_total"]
     below = bench("model", fallback="below-cut", **kw)
     assert below["trials"] >= 1 and below["fallback_trials"] == below["trials"]
     assert below["fallback_successes"] == below["successes"]
+    assert below["fallback_stages"] == {"cut": below["fallback_trials"]}
+    assert sum(below["left"].values()) == below["objects_total"] - below["picked"]
     with pytest.raises(ValueError, match="max_failures"):
         bench("model", max_failures=0, **kw)
     with pytest.raises(ValueError, match="fallback"):
