@@ -198,8 +198,8 @@ def _per_category(plates: list[Plate], done: list) -> dict[str, dict]:
 
 
 def _left(plates: list[Plate]) -> dict[str, int]:
-    """{object name: instances left on the plates when they ended} (not picked, not fallen
-    off is not told apart: both stay the cell's problem)."""
+    """{object name: instances not picked when the plates ended}, most first (still on the
+    table or knocked off it: both are left for the cell)."""
     left: Counter = Counter()
     for p in plates:
         held = {a.held for a in p.attempts if a.success}
