@@ -382,7 +382,9 @@ class SqlTrialStore:
         if not created:
             old = self.get(trial_id)
             if old is not None and old._content() != trial._content():
-                raise TrialConflictError(f"trial {trial_id!r} is already stored with other content")
+                raise TrialConflictError(
+                    f"trial {trial_id!r} is already stored with other content"
+                )
         return trial_id, created
 
     def _select(self):
