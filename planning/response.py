@@ -228,24 +228,44 @@ def _cut(result: PlanResult) -> str:
     return str(result.counts.get("min_score", ""))
 
 
-def _reason(result: PlanResult) -> str:
-    """The first stage whose survivors ran out."""
-    c = result.counts
-    if c.get("seeds", 1) == 0:
-        return "no object surface to grasp (every point is on the support plane or cropped)"
-    if c.get("seeds_feasible", 1) == 0:
-        if c.get("cut_pruned_seeds", 0) > 0:
-            return f"the confidence cut (min_score {_cut(result)}) refused every cell"
-        return "no grasp point has a parallel grasp the hand can close"
-    if c.get("seeds_in_cone", 1) == 0:
-        return "no grasp point can be approached within the approach cone"
-    scored = c.get("seeds_scored", 1)
+def empty_stage(counts: dict) -> str:
+    """The stage whose survivors ran out, from a plan's ``counts``: ``surface`` (no grasp point
+    off the support plane), ``width`` (no parallel grasp the hand can close), ``cut`` (the
+    confidence cut refused every cell, before or after representing them), ``cone`` (none
+    approachable within the cone), ``floor`` (every cell below the pre-shape table or the
+    antipodal floor), ``pose`` (no candidate could be posed), ``collision`` (every candidate
+    was refused by the collision and verification checks, or suppressed)."""
+    if counts.get("seeds", 1) == 0:
+        return "surface"
+    if counts.get("seeds_feasible", 1) == 0:
+        return "cut" if counts.get("cut_pruned_seeds", 0) > 0 else "width"
+    if counts.get("seeds_in_cone", 1) == 0:
+        return "cone"
+    scored = counts.get("seeds_scored", 1)
     if scored == 0:
-        return "no cell passed the hand's pre-shape table and the ranking's floor"
-    if scored - c.get("cut_removed_seeds", 0) <= 0:
+        return "floor"
+    if scored - counts.get("cut_removed_seeds", 0) <= 0:
+        return "cut"
+    if counts.get("candidates", 1) == 0:
+        return "pose"
+    return "collision"
+
+
+_EMPTY_REASONS = {
+    "surface": "no object surface to grasp (every point is on the support plane or cropped)",
+    "width": "no grasp point has a parallel grasp the hand can close",
+    "cone": "no grasp point can be approached within the approach cone",
+    "floor": "no cell passed the hand's pre-shape table and the ranking's floor",
+    "pose": "no candidate grasp could be posed",
+    "collision": "every candidate was refused by the collision and verification checks",
+}
+
+
+def _reason(result: PlanResult) -> str:
+    """The first stage whose survivors ran out, in words."""
+    stage = empty_stage(result.counts)
+    if stage == "cut":
         return f"the confidence cut (min_score {_cut(result)}) refused every cell"
-    if c.get("candidates", 1) == 0:
-        return "no candidate grasp could be posed"
-    if result.options is not None and not result.options.collision_check:
+    if stage == "collision" and result.options is not None and not result.options.collision_check:
         return "every candidate was suppressed"
-    return "every candidate was refused by the collision and verification checks"
+    return _EMPTY_REASONS[stage]

@@ -37,6 +37,7 @@ from scipy.spatial.transform import Rotation
 
 from multigrasp.hands.hand import Hand, get_hand
 from multigrasp.models.features import seed_neighbourhoods
+from multigrasp.planning.response import empty_stage
 
 from .camera import SIM_STREAM, DepthCamera
 from .objects import ALL_CATEGORIES, CATEGORIES, SimObject, load_objects
@@ -187,7 +188,7 @@ class Attempt:
         success, reason: the trial's verdict (``TrialResult.reason`` or ``"no_grasp"``).
         why: for an attempt without a grasp, the planner stage whose survivors ran out
             (``no_grasp_stage``: ``surface``, ``width``, ``cone``, ``floor``, ``cut``,
-            ``collision``); for a fallback trial, why the cut was needed (the first plan's);
+            ``pose``, ``collision``); for a fallback trial, why the cut was needed (the first plan's);
             "" otherwise.
         target: scene index of the object the grasp aimed at (the label of the cloud point
             nearest the grasp centre), -1 if none; held: index of the object lifted, -1.
@@ -461,26 +462,8 @@ def _attempt(
     )
 
 
-def no_grasp_stage(counts: dict) -> str:
-    """The planner stage whose survivors ran out, from a plan's ``counts`` (the order of
-    ``planning.response.diagnostics``): ``surface`` (no grasp point off the table), ``width``
-    (no parallel grasp the hand can close: wider than its span, or one-sided contacts),
-    ``cone`` (none approachable from above), ``floor`` (every cell below the antipodal floor
-    or the pre-shape table), ``cut`` (the confidence cut refused every cell, before or after
-    representing them), ``collision`` (every candidate hit the table, a neighbour or unseen
-    space, or failed verification)."""
-    if counts.get("seeds", 1) == 0:
-        return "surface"
-    if counts.get("seeds_feasible", 1) == 0:
-        return "cut" if counts.get("cut_pruned_seeds", 0) > 0 else "width"
-    if counts.get("seeds_in_cone", 1) == 0:
-        return "cone"
-    scored = counts.get("seeds_scored", 1)
-    if scored == 0:
-        return "floor"
-    if scored - counts.get("cut_removed_seeds", 0) <= 0:
-        return "cut"
-    return "collision"
+#: The planner stage whose survivors ran out, from a plan's ``counts``.
+no_grasp_stage = empty_stage
 
 
 def _neighbourhood(points: np.ndarray, g, hand: Hand) -> np.ndarray:
