@@ -188,8 +188,8 @@ class Attempt:
         success, reason: the trial's verdict (``TrialResult.reason`` or ``"no_grasp"``).
         why: for an attempt without a grasp, the planner stage whose survivors ran out
             (``no_grasp_stage``: ``surface``, ``width``, ``cone``, ``floor``, ``cut``,
-            ``pose``, ``collision``); for a fallback trial, why the cut was needed (the first plan's);
-            "" otherwise.
+            ``pose``, ``collision``); for a fallback trial, why the cut was needed (the first
+            plan's); "" otherwise.
         target: scene index of the object the grasp aimed at (the label of the cloud point
             nearest the grasp centre), -1 if none; held: index of the object lifted, -1.
         target_name, target_category: that object's name and category ("" if none).
