@@ -10,8 +10,9 @@ float64 sums in point order), so results are the same as the array code's.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from multigrasp.models.compiled import kernel
 
 #: Largest voxel grid (cells) indexed densely; 16M int64 cells = 128 MB at most.
 DENSE_VOXEL_LIMIT = 16_000_000
@@ -27,7 +28,7 @@ def column_max(a: np.ndarray) -> np.ndarray:
     return np.array([a[:, k].max() for k in range(a.shape[1])], a.dtype)
 
 
-@numba.njit(nogil=True, cache=True)
+@kernel()
 def _cells(points, voxel):  # pragma: no cover - compiled
     """(N,3) int64 cells ``floor(p / voxel)`` shifted to start at 0, and the grid's (3,) dims."""
     n = points.shape[0]
@@ -46,7 +47,7 @@ def _cells(points, voxel):  # pragma: no cover - compiled
     return cells, hi - lo + 1
 
 
-@numba.njit(nogil=True, cache=True)
+@kernel()
 def _keys(cells, dims):  # pragma: no cover - compiled
     """(N,) int64 flat cell index of each point."""
     keys = np.empty(cells.shape[0], np.int64)
@@ -55,7 +56,7 @@ def _keys(cells, dims):  # pragma: no cover - compiled
     return keys
 
 
-@numba.njit(nogil=True, cache=True)
+@kernel()
 def _first_dense(keys, n_cells):  # pragma: no cover - compiled
     """(P,) sorted indices of the first point of each occupied cell."""
     n = keys.shape[0]
@@ -74,7 +75,7 @@ def _first_dense(keys, n_cells):  # pragma: no cover - compiled
     return out
 
 
-@numba.njit(nogil=True, cache=True)
+@kernel()
 def _centroids_dense(points, keys, n_cells):  # pragma: no cover - compiled
     """Centroids (P,3) float32 of the occupied cells in key order and each point's cell (N,)."""
     n = points.shape[0]

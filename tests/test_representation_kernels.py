@@ -91,3 +91,26 @@ def test_contact_keys_are_the_extreme_slab_points(seed):
     assert (np.diff(kc[:, :, :6] // POSITIONS, axis=-1) >= 0).all()
     assert (np.diff(kc[:, :, 6:] // POSITIONS, axis=-1) <= 0).all()
     np.testing.assert_allclose(xs, np.einsum("ckj,cvij->cvki", rel, frames)[..., 0], atol=1e-6)
+
+
+def test_kernels_compile_without_a_writable_cache(monkeypatch):
+    # numba refuses cache=True at decoration when it can write nowhere (a read-only image
+    # without NUMBA_CACHE_DIR); the kernel is then compiled in memory instead
+    import numba
+
+    from multigrasp.models import compiled
+
+    real = numba.njit
+
+    def no_locator(*args, cache=False, **kwargs):
+        if cache:
+            raise RuntimeError("cannot cache function 'f': no locator available for file 'x'")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(compiled.numba, "njit", no_locator)
+
+    @compiled.kernel("int64(int64)")
+    def plus_one(x):
+        return x + 1
+
+    assert plus_one(41) == 42

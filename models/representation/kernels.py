@@ -13,8 +13,9 @@ version's values depended on which BLAS kernel the machine's CPU selected.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from multigrasp.models.compiled import kernel
 
 #: key quantisation of the closing coordinate: 0.1 mm per step; the offset keeps every
 #: quantised coordinate inside the neighbourhood radius positive
@@ -35,7 +36,7 @@ _SIGNATURE = (
 )
 
 
-@numba.njit(_SIGNATURE, nogil=True, cache=True)
+@kernel(_SIGNATURE)
 def contact_keys(
     rel, pad, frames, cos_a, sin_a, depths, x_min, half_height, kc, xs, ys, zs
 ):  # pragma: no cover - compiled; tested through AnalyticRepresentation
@@ -142,7 +143,7 @@ _SCORES_SIGNATURE = (
 )
 
 
-@numba.njit(_SCORES_SIGNATURE, nogil=True, cache=True)
+@kernel(_SCORES_SIGNATURE)
 def contact_scores(
     kc, xs, ys, zs, nrm, frames, safe_half, dir_cos, dir_sin, depths, params, scores, widths
 ):  # pragma: no cover - compiled; tested through AnalyticRepresentation
