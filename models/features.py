@@ -31,7 +31,7 @@ from scipy.spatial import cKDTree
 from torch import nn
 
 from multigrasp.models.decision import DecisionModel
-from multigrasp.models.representation.analytic import voxel_representatives
+from multigrasp.models.voxels import first_per_voxel
 
 #: Points per neighbourhood.
 NEIGHBOURS = 128
@@ -63,7 +63,7 @@ def seed_neighbourhoods(
     pts = np.asarray(points, np.float64).reshape(-1, 3)
     if len(pts) == 0:
         pts = centres[:1] if len(centres) else np.zeros((1, 3))
-    cloud = pts[voxel_representatives(pts, NEIGHBOURHOOD_VOXEL)]
+    cloud = pts[first_per_voxel(pts, NEIGHBOURHOOD_VOXEL)]
     kk = min(k, len(cloud))
     # An unbalanced tree builds in half the time and answers the same nearest points.
     tree = cKDTree(cloud, balanced_tree=False)

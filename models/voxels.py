@@ -3,7 +3,7 @@
 A camera cloud spans a bounded box, so its cells are indexed densely (a counting pass, linear
 time, instead of the sort ``np.unique`` needs); very large boxes fall back to the sort. The
 passes are compiled (numba): as numpy code each was a separate pass over (N,3) temporaries,
-and numpy reduces an (N,3) array along its long axis ~20x slower than column by column.
+and numpy reduces an (N,3) array along its long axis ~20x slower than one loop does.
 Arithmetic is numpy's (cells are ``floor(p / voxel)`` in the points' own dtype, centroids
 float64 sums in point order), so results are the same as the array code's.
 """
@@ -16,16 +16,6 @@ from multigrasp.models.compiled import kernel
 
 #: Largest voxel grid (cells) indexed densely; 16M int64 cells = 128 MB at most.
 DENSE_VOXEL_LIMIT = 16_000_000
-
-
-def column_min(a: np.ndarray) -> np.ndarray:
-    """(C,) minimum of each column of a (N,C) array (N ≥ 1), in its dtype."""
-    return np.array([a[:, k].min() for k in range(a.shape[1])], a.dtype)
-
-
-def column_max(a: np.ndarray) -> np.ndarray:
-    """(C,) maximum of each column of a (N,C) array (N ≥ 1), in its dtype."""
-    return np.array([a[:, k].max() for k in range(a.shape[1])], a.dtype)
 
 
 @kernel()
@@ -111,6 +101,9 @@ def _grid(points: np.ndarray, voxel: float) -> tuple[np.ndarray, int]:
 def first_per_voxel(points: np.ndarray, voxel: float) -> np.ndarray:
     """One representative point per occupied voxel: the first.
 
+    Real points (not centroids) are kept so that extremes are not pulled inwards and a voxel
+    straddling an edge keeps one face's normal instead of a blend.
+
     Args:
         points: (N,3) float32 or float64 metres, N ≥ 1.
         voxel: voxel edge, metres.
@@ -127,7 +120,8 @@ def first_per_voxel(points: np.ndarray, voxel: float) -> np.ndarray:
 
 
 def voxel_centroids(points: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
-    """Voxel-grid downsampling that keeps the point → voxel map.
+    """Voxel-grid downsampling that keeps the point → voxel map (Open3D's voxel_down_sample
+    drops it, and the exact collision check needs it).
 
     Args:
         points: (N,3) float32 metres, N ≥ 1.

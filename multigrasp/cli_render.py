@@ -10,16 +10,16 @@ import sys
 
 
 def _cmd_render(args) -> int:
-    from multigrasp.sim.objects import ALL_CATEGORIES as CATEGORIES
+    from multigrasp.sim.objects import ALL_CATEGORIES
     from multigrasp.sim.render import render_cloud, write_sample
 
     if args.num_objects < 1 or (args.max_points is not None and args.max_points < 100):
         print("multigrasp: error: --num-objects must be >= 1, --max-points >= 100", file=sys.stderr)
         return 2
-    unknown = sorted(set(args.categories or ()) - set(CATEGORIES))
+    unknown = sorted(set(args.categories or ()) - set(ALL_CATEGORIES))
     if unknown:
         print(
-            f"multigrasp: error: unknown categories {unknown}; choose from {list(CATEGORIES)}",
+            f"multigrasp: error: unknown categories {unknown}; choose from {list(ALL_CATEGORIES)}",
             file=sys.stderr,
         )
         return 2

@@ -232,15 +232,6 @@ def crop(points: np.ndarray, workspace: Workspace | None, camera_pose: np.ndarra
     return idx
 
 
-def voxel_downsample(points: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
-    """Voxel-grid downsampling that keeps the point → voxel map (``voxels.voxel_centroids``).
-
-    points: (R,3) float32 metres. Returns centroids (N,3) float32 and voxel index (R,) int64.
-    Open3D's voxel_down_sample drops the map, which the exact collision check needs.
-    """
-    return voxel_centroids(points, voxel_size)
-
-
 def estimate_normals(
     points: np.ndarray, camera_position: np.ndarray, radius: float = 0.015, max_nn: int = 24
 ) -> np.ndarray:
@@ -333,7 +324,7 @@ def preprocess(
     T = validate_pose(camera_pose) if camera_pose is not None else None
     keep = crop(pts, workspace, T)
     raw = pts[keep] if len(keep) < len(pts) else pts
-    vox, raw_voxel = voxel_downsample(raw, voxel_size)
+    vox, raw_voxel = voxel_centroids(raw, voxel_size)
     if len(vox) < MIN_POINTS:
         raise InvalidCloudError(
             f"the cloud covers only {len(vox)} voxels of {voxel_size * 1000:.0f} mm; "

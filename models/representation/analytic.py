@@ -164,22 +164,6 @@ def contact_friction(
     return mu
 
 
-def voxel_representatives(points: np.ndarray, voxel: float) -> np.ndarray:
-    """One representative point per occupied voxel (``voxels.first_per_voxel``).
-
-    Real points (not centroids) are kept so that extremes are not pulled inwards and a voxel
-    straddling an edge keeps one face's normal instead of a blend.
-
-    Args:
-        points: (N,3) metres.
-        voxel: voxel edge, metres.
-
-    Returns:
-        (P,) int64 indices into ``points``, sorted, the first point of each voxel.
-    """
-    return first_per_voxel(points, voxel)
-
-
 def perturbed_views(normals: np.ndarray, num_views: int, tilt: float) -> np.ndarray:
     """Candidate approach views per seed.
 
@@ -371,7 +355,7 @@ class AnalyticRepresentation:
             return self._empty(seeds, seed_index)
 
         if self.neighbour_voxel:
-            keep = voxel_representatives(points, float(self.neighbour_voxel))
+            keep = first_per_voxel(points, float(self.neighbour_voxel))
             cloud, cloud_normals = points[keep], normals[keep]
             cloud_tree = cKDTree(cloud)
         else:

@@ -26,8 +26,6 @@ POSITIONS = 1024
 #: the key of "nothing here": y = 0 at sorted position 0 (neutral for both max and min, as the
 #: seed, at y = 0, is always in the first bucket)
 NEUTRAL = QZERO * POSITIONS
-#: local x given to padding neighbours: beyond every depth bucket, so they sort last
-FAR = 1.0e3
 
 _SIGNATURE = (
     "void(float32[:, :, ::1], boolean[:, ::1], float32[:, :, :, ::1], float32[::1], "
