@@ -2,7 +2,8 @@
 
 1. Budget: on synthetic clutter rendered by the simulator's camera (~100k points), a full plan
    vs. a track update, in-process (``Tracker.update``) and through the HTTP route with the
-   cloud as ``points_b64`` (in-process ASGI client: decoding + update + response).
+   cloud as ``points_b64`` (in-process ASGI client: the SDK's encoding, decoding, update and
+   response).
 2. Hand-over (``sim.handover``) on the builtin categories, one object per trial in turn:
    representation-similarity tracking, nearest pose between adjacent frames, re-planning every
    frame without association; success, tracking error, lost frames, update latency.
@@ -14,7 +15,6 @@ Usage: python bench/handover.py [--trials 12] [--seed 1000] [--budget-frames 20]
 from __future__ import annotations
 
 import argparse
-import base64
 import datetime
 import json
 import os
@@ -47,6 +47,7 @@ def budget(frames: int, scenes: int = 3) -> tuple[str, dict]:
     """The update-vs-plan table on ~100k-point clouds."""
     from fastapi.testclient import TestClient
 
+    from multigrasp.client._builder import RequestBuilder
     from multigrasp.service.app import create_app
     from multigrasp.service.settings import Settings
 
@@ -55,6 +56,7 @@ def budget(frames: int, scenes: int = 3) -> tuple[str, dict]:
     plan_ms, update_ms, http_ms, points, update_cpu, plan_cpu = [], [], [], [], [], []
     load_before = _load()
     app = create_app(Settings(data_dir="/tmp/multigrasp-bench-handover", preload_hands=["inspire"]))
+    builder = RequestBuilder("http://testserver")
     with TestClient(app) as client:
         for s in range(scenes):
             scene = make_scene(seed=300 + s, num_objects=4)
@@ -71,22 +73,12 @@ def budget(frames: int, scenes: int = 3) -> tuple[str, dict]:
                 up = tracker.update(track, c.points, camera_pose=pose)
                 update_cpu.append((time.process_time() - cpu) * 1000)
                 update_ms.append(up.timing_ms["total"])
-            b64 = base64.b64encode(np.ascontiguousarray(clouds[0].points, "<f4").tobytes())
-            r = client.post(
-                "/v1/tracks",
-                json={"cloud": {"points_b64": b64.decode()}, "camera_pose": pose.tolist()},
-            )
-            tid = r.json()["track_id"]
+            # The SDK's own request encoding (base64, JSON), timed with the round trip.
+            spec = builder.track(clouds[0].points, camera_pose=pose)
+            tid = client.request(**builder.kwargs(spec)).json()["track_id"]
             for c in clouds[1:]:
-                body = {
-                    "cloud": {
-                        "points_b64": base64.b64encode(
-                            np.ascontiguousarray(c.points, "<f4").tobytes()
-                        ).decode()
-                    }
-                }
                 t = time.perf_counter()
-                client.post(f"/v1/tracks/{tid}", json=body)
+                client.request(**builder.kwargs(builder.track_update(tid, c.points)))
                 http_ms.append((time.perf_counter() - t) * 1000)
             client.delete(f"/v1/tracks/{tid}")
     u, h, p = np.array(update_ms), np.array(http_ms), np.array(plan_ms)

@@ -6,7 +6,6 @@ they send a :class:`RequestSpec` and how they sleep between retries.
 
 from __future__ import annotations
 
-import base64
 import random
 import uuid
 from dataclasses import dataclass, field
@@ -14,6 +13,8 @@ from typing import Any
 
 import httpx
 import numpy as np
+import orjson
+import pybase64
 
 from .errors import ApiError
 from .types import Grasp
@@ -67,7 +68,7 @@ def encode_points(points, what: str = "points") -> str:
     arr = np.asarray(points)
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"{what} must have shape (N, 3); got {arr.shape}")
-    return base64.b64encode(np.ascontiguousarray(arr, "<f4").tobytes()).decode("ascii")
+    return pybase64.b64encode(np.ascontiguousarray(arr, "<f4").tobytes()).decode("ascii")
 
 
 def _listify(value):
@@ -185,7 +186,10 @@ class RequestBuilder:
         """Keyword arguments of ``httpx.Client.request`` for a spec."""
         out: dict[str, Any] = {"method": spec.method, "url": spec.path}
         if spec.json is not None:
-            out["json"] = spec.json
+            # orjson: the standard encoder scans a 1.2 MB base64 string for escapes (~5 ms of
+            # a 100k-point request); it writes NaN as null, which the server refuses (422).
+            out["content"] = orjson.dumps(spec.json, option=orjson.OPT_SERIALIZE_NUMPY)
+            out["headers"] = {"Content-Type": "application/json"}
         return out
 
     @staticmethod

@@ -21,6 +21,7 @@ from multigrasp.errors import (
     InvalidCloudError,
     InvalidParameterError,
 )
+from multigrasp.models.compiled import kernel
 from multigrasp.models.voxels import voxel_centroids
 
 #: Fewer points than this cannot hold a graspable object plus its support.
@@ -209,6 +210,29 @@ def _tangents(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """View-angle tangents (x/z, y/z) of camera-frame points (...,3)."""
     z = np.maximum(points[..., 2], 1e-6)
     return points[..., 0] / z, points[..., 1] / z
+
+
+@kernel()
+def _in_ball(points, centre, r2):  # pragma: no cover - compiled
+    n = 0
+    keep = np.empty(points.shape[0], np.int64)
+    for i in range(points.shape[0]):
+        dx = points[i, 0] - centre[0]
+        dy = points[i, 1] - centre[1]
+        dz = points[i, 2] - centre[2]
+        if dx * dx + dy * dy + dz * dz < r2:
+            keep[n] = i
+            n += 1
+    return keep[:n]
+
+
+def ball_crop(points: np.ndarray, centre: np.ndarray, radius: float) -> np.ndarray:
+    """Indices (R,) int64, ascending, of the points (N,3) float32 strictly within ``radius``
+    (m) of ``centre`` (3,): one compiled pass (the array version made three (N,3) temporaries,
+    most of a track update's crop)."""
+    pts = np.ascontiguousarray(points, np.float32)
+    c = np.asarray(centre, np.float32).reshape(3)
+    return _in_ball(pts, c, np.float32(radius) * np.float32(radius))
 
 
 def crop(points: np.ndarray, workspace: Workspace | None, camera_pose: np.ndarray | None):

@@ -42,6 +42,7 @@ from multigrasp.models.representation.base import grasp_rotation
 from multigrasp.planning.grasps import GraspArray
 from multigrasp.planning.preprocess import (
     Workspace,
+    ball_crop,
     crop,
     preprocess,
     validate_cloud,
@@ -505,10 +506,7 @@ class Tracker:
         world_to_cam = np.linalg.inv(cam)
         p = (world_to_cam[:3, :3] @ point + world_to_cam[:3, 3]).astype(np.float32)
         reach = radius + float(self.representation.radius) + 2 * self.config.voxel_size
-        # a slab test on depth first (one column), then the ball on what passes
-        local = pts[np.abs(pts[:, 2] - p[2]) < reach]
-        d = local - p
-        local = local[np.einsum("ij,ij->i", d, d) < reach * reach]
+        local = pts[ball_crop(pts, p, reach)]
         if len(local) < 30:
             return None
         try:

@@ -12,7 +12,6 @@ Run it with ``multigrasp serve`` or ``uvicorn --factory multigrasp.service.app:c
 
 from __future__ import annotations
 
-import base64
 import binascii
 import hmac
 import json
@@ -26,6 +25,7 @@ from pathlib import Path as Path_
 from typing import Annotated, Any
 
 import numpy as np
+import pybase64
 from fastapi import APIRouter, Depends, FastAPI, Path, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.exceptions import RequestValidationError
@@ -366,7 +366,8 @@ def validate_model(model: type[BaseModel], obj: Any, loc: tuple = ("body",)):
 def _decode_b64(text: str, what: str) -> np.ndarray:
     """(N,3) float32 from base64 of little-endian float32."""
     try:
-        raw = base64.b64decode(text, validate=True)
+        # pybase64 (SIMD): the standard library decodes ~200 MB/s, 7 ms of a 100k-point cloud
+        raw = pybase64.b64decode(text, validate=True)
     except (binascii.Error, ValueError) as exc:
         raise InvalidCloudError(f"{what} is not valid base64: {exc}") from None
     if len(raw) % 12:

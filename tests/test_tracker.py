@@ -9,6 +9,7 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from multigrasp.planning.planner import Planner
+from multigrasp.planning.preprocess import ball_crop
 from multigrasp.planning.tracker import (
     Tracker,
     TrackerConfig,
@@ -136,3 +137,15 @@ def _copy(track):
     import dataclasses
 
     return dataclasses.replace(track)
+
+
+def test_ball_crop_is_the_strict_ball():
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(-0.2, 0.2, (5000, 3)).astype(np.float32)
+    centre = np.array([0.01, -0.02, 0.03])
+    d = pts - centre.astype(np.float32)
+    want = np.flatnonzero(np.einsum("ij,ij->i", d, d) < np.float32(0.1) ** 2)
+    got = ball_crop(pts, centre, 0.1)
+    assert got.dtype == np.int64 and 0 < len(got) < len(pts)
+    np.testing.assert_array_equal(got, want)
+    assert len(ball_crop(pts, centre, 0.0)) == 0
