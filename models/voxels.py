@@ -138,3 +138,33 @@ def voxel_centroids(points: np.ndarray, voxel: float) -> tuple[np.ndarray, np.nd
     _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
     sums = np.stack([np.bincount(inverse, weights=points[:, k]) for k in range(3)], axis=1)
     return (sums / counts[:, None]).astype(np.float32), inverse.astype(np.int64)
+
+
+@kernel()
+def _group(voxel_of, n_voxels):  # pragma: no cover - compiled
+    starts = np.zeros(n_voxels + 1, np.int64)
+    for i in range(voxel_of.shape[0]):
+        starts[voxel_of[i] + 1] += 1
+    for v in range(n_voxels):
+        starts[v + 1] += starts[v]
+    fill = starts[:-1].copy()
+    order = np.empty(voxel_of.shape[0], np.int64)
+    for i in range(voxel_of.shape[0]):
+        v = voxel_of[i]
+        order[fill[v]] = i
+        fill[v] += 1
+    return order, starts
+
+
+def group_by_voxel(voxel_of: np.ndarray, n_voxels: int) -> tuple[np.ndarray, np.ndarray]:
+    """Points grouped by voxel: a stable counting sort (linear time).
+
+    Args:
+        voxel_of: (N,) int64 voxel index of each point, in [0, n_voxels).
+        n_voxels: number of voxels V.
+
+    Returns:
+        order (N,) int64 point indices, voxel by voxel, ascending within a voxel, and starts
+        (V+1,) int64: voxel v's points are ``order[starts[v]:starts[v+1]]``.
+    """
+    return _group(np.ascontiguousarray(voxel_of, np.int64), int(n_voxels))

@@ -247,13 +247,19 @@ def hands_collide(
 
 
 def corridor_hits(
-    cs: CollisionScene, posed, approach: np.ndarray, approach_distance: float, step: float = 0.01
+    cs: CollisionScene,
+    centers: np.ndarray,
+    radii: np.ndarray,
+    approach: np.ndarray,
+    approach_distance: float,
+    step: float = 0.01,
 ) -> np.ndarray:
     """(K,) bool: the approach corridor alone (every step back along the approach except the
-    final pose) of already posed hands (a PosedHands) collides; arguments as hands_collide."""
+    final pose) of hands already posed as sphere covers, centers (K,S,3) and radii (S,),
+    collides; the other arguments as hands_collide."""
     if len(approach) == 0 or approach_distance <= 0:
         return np.zeros(len(approach), bool)
-    return _corridor(cs, posed.centers, posed.radii, approach, approach_distance, step)
+    return _corridor(cs, centers, radii, approach, approach_distance, step)
 
 
 def _corridor(cs, centers, radii, approach, approach_distance: float, step: float) -> np.ndarray:

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import open3d as o3d
-from scipy.sparse import coo_matrix, csr_matrix
+from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
@@ -22,7 +22,7 @@ from multigrasp.errors import (
     InvalidParameterError,
 )
 from multigrasp.models.compiled import kernel
-from multigrasp.models.voxels import voxel_centroids
+from multigrasp.models.voxels import group_by_voxel, voxel_centroids
 
 #: Fewer points than this cannot hold a graspable object plus its support.
 MIN_POINTS = 10
@@ -95,16 +95,9 @@ class SceneCloud:
         return order[np.arange(counts.sum()) + offsets]
 
     def _raw_order(self) -> tuple[np.ndarray, np.ndarray]:
-        """Raw points grouped by voxel (CSR order and offsets), built on first use."""
+        """Raw points grouped by voxel (order and offsets), built on first use."""
         if self._csr is None:
-            # A sparse (voxel × raw point) matrix in CSR form is exactly this grouping, built
-            # by a linear-time counting pass (the stable argsort it replaces is ~10x slower).
-            n_raw = len(self.raw_voxel)
-            grouped = csr_matrix(
-                (np.ones(n_raw, bool), (self.raw_voxel, np.arange(n_raw))),
-                shape=(len(self.points), n_raw),
-            )
-            self._csr = (grouped.indices.astype(np.int64), grouped.indptr.astype(np.int64))
+            self._csr = group_by_voxel(self.raw_voxel, len(self.points))
         return self._csr
 
 

@@ -13,6 +13,7 @@ from multigrasp.models.representation.kernels import (
     QZERO,
     contact_keys,
 )
+from multigrasp.models.voxels import first_per_voxel, group_by_voxel, voxel_centroids
 
 X_MIN, HALF_HEIGHT = -0.01, 0.01
 
@@ -114,3 +115,18 @@ def test_kernels_compile_without_a_writable_cache(monkeypatch):
         return x + 1
 
     assert plus_one(41) == 42
+
+
+def test_voxel_passes_match_their_array_definitions():
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(-0.1, 0.1, (4000, 3)).astype(np.float32)
+    cells = np.floor(pts / np.float32(0.01)).astype(np.int64)
+    _, first, inverse = np.unique(cells, axis=0, return_index=True, return_inverse=True)
+    np.testing.assert_array_equal(first_per_voxel(pts, 0.01), np.sort(first))
+    centroids, voxel_of = voxel_centroids(pts, 0.01)
+    np.testing.assert_array_equal(voxel_of, inverse.reshape(-1))
+    for v in (0, len(centroids) // 2, len(centroids) - 1):
+        np.testing.assert_allclose(centroids[v], pts[voxel_of == v].mean(axis=0), atol=1e-7)
+    order, starts = group_by_voxel(voxel_of, len(centroids))
+    np.testing.assert_array_equal(order, np.argsort(voxel_of, kind="stable"))
+    np.testing.assert_array_equal(np.diff(starts), np.bincount(voxel_of))

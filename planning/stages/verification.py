@@ -43,20 +43,29 @@ class Verify:
         budget = opts.top_k - (len(kept) if kept is not None else 0)
         near_t = [] if kept is None else list(kept.translation)
         near_R = [] if kept is None else list(kept.rotation)
-        for start in range(0, len(free), CHUNK):
-            if len(accepted) >= budget:
+        start = 0
+        while start < len(free) and len(accepted) < budget:
+            # The next CHUNK grasps that no grasp accepted so far suppresses: the accepted set
+            # only grows, so a grasp suppressed now is suppressed when its turn comes, and
+            # neither its corridor nor its posture is worth computing.
+            rest = np.arange(start, len(free))
+            alive = ~suppressed_by(free.translation[rest], free.rotation[rest], near_t, near_R)
+            chunk = rest[alive][:CHUNK]
+            start = int(chunk[-1]) + 1 if len(chunk) else len(free)
+            ctx.add_count("suppressed", int((~alive[: start - int(rest[0])]).sum()))
+            if len(chunk) == 0:
                 break
-            chunk = np.arange(start, min(start + CHUNK, len(free)))
+            corridor_hit = collision.corridor_hits(
+                cs, centers[chunk], radii, free.rotation[chunk, :, 0], opts.approach_distance
+            )
+            ctx.add_count("corridor_removed", int(corridor_hit.sum()))
+            clear = chunk[~corridor_hit]
             posed = collision.PosedHands(
-                collision.posed_primitives(ctx.hand, free.q_preshape[chunk], free.wrist[chunk]),
-                centers[chunk],
+                collision.posed_primitives(ctx.hand, free.q_preshape[clear], free.wrist[clear]),
+                centers[clear],
                 radii,
             )
-            approach = free.rotation[chunk, :, 0]
-            corridor_hit = collision.corridor_hits(cs, posed, approach, opts.approach_distance)
-            ctx.add_count("corridor_removed", int(corridor_hit.sum()))
-            for i in np.flatnonzero(~corridor_hit):
-                j = int(chunk[i])
+            for i, j in enumerate(clear.tolist()):
                 if suppressed(free.translation[j], free.rotation[j], near_t, near_R):
                     ctx.add_count("suppressed", 1)
                     continue
@@ -64,7 +73,8 @@ class Verify:
                 if refused is not None:
                     ctx.add_count(f"{refused.name}_removed", 1)
                     continue
-                if collision.verify_one(cs, posed, int(i), approach[i], opts.approach_distance):
+                approach = free.rotation[j, :, 0]
+                if collision.verify_one(cs, posed, i, approach, opts.approach_distance):
                     accepted.append(j)
                     near_t.append(free.translation[j])
                     near_R.append(free.rotation[j])
@@ -77,6 +87,25 @@ class Verify:
         return result
 
 
+def suppressed_by(
+    t: np.ndarray,
+    R: np.ndarray,
+    kept_t: list[np.ndarray],
+    kept_R: list[np.ndarray],
+    translation: float = NMS_TRANSLATION,
+    rotation: float = NMS_ROTATION,
+) -> np.ndarray:
+    """(K,) bool: grasp k at t[k] (K,3), R[k] (K,3,3) lies within `translation` (m) and
+    `rotation` (rad) of a kept one (kept_t, kept_R: their translations and rotations; the rule
+    of GraspArray.nms)."""
+    if not kept_t or len(t) == 0:
+        return np.zeros(len(t), bool)
+    d = np.linalg.norm(t[:, None] - np.asarray(kept_t)[None], axis=2)  # (K,P)
+    tr = np.einsum("pab,kab->kp", np.asarray(kept_R), R)
+    ang = np.arccos(np.clip((tr - 1) / 2, -1, 1))
+    return ((d < translation) & (ang < rotation)).any(axis=1)
+
+
 def suppressed(
     t: np.ndarray,
     R: np.ndarray,
@@ -85,11 +114,5 @@ def suppressed(
     translation: float = NMS_TRANSLATION,
     rotation: float = NMS_ROTATION,
 ) -> bool:
-    """A grasp at t (3,), R (3,3) lies within `translation` (m) and `rotation` (rad) of a kept
-    one (kept_t, kept_R: their translations and rotations; the rule of GraspArray.nms)."""
-    if not kept_t:
-        return False
-    d = np.linalg.norm(np.asarray(kept_t) - t, axis=1)
-    tr = np.einsum("kab,ab->k", np.asarray(kept_R), R)
-    ang = np.arccos(np.clip((tr - 1) / 2, -1, 1))
-    return bool(np.any((d < translation) & (ang < rotation)))
+    """``suppressed_by`` of one grasp t (3,), R (3,3)."""
+    return bool(suppressed_by(t[None], R[None], kept_t, kept_R, translation, rotation)[0])
