@@ -1,10 +1,12 @@
 """Stage ``verification``: the returned grasps, best first (at most ``top_k``).
 
-In score order, the survivors of the final-pose check get their approach corridor checked
-(in chunks of ``CHUNK``), non-maximum suppression against the grasps already accepted, the
-``ContactCheck`` term, and the exact check (python-fcl); only a grasp about to be accepted
-pays for the exact check. This is NMS over the collision-free set, done greedily, without
-checking corridors or exact geometry of grasps that would be suppressed anyway.
+In score order, each survivor of the final-pose check that no accepted grasp suppresses
+(non-maximum suppression) gets its approach corridor checked, the ``ContactCheck`` term and
+the exact check (python-fcl), and is accepted if all pass: NMS over the collision-free set,
+done greedily. Corridors and postures are computed in batches, for the next ``CHUNK`` grasps
+that would survive suppression if every one before them were accepted, so a grasp that an
+accepted one suppresses pays for nothing; the order of the decisions, and so the result, is
+that of the one-by-one greedy walk.
 """
 
 from __future__ import annotations
@@ -41,78 +43,95 @@ class Verify:
         checks = [t for t in self.checks if t.active(ctx)]
         accepted: list[int] = []
         budget = opts.top_k - (len(kept) if kept is not None else 0)
-        near_t = [] if kept is None else list(kept.translation)
-        near_R = [] if kept is None else list(kept.rotation)
-        start = 0
-        while start < len(free) and len(accepted) < budget:
-            # The next CHUNK grasps that no grasp accepted so far suppresses: the accepted set
-            # only grows, so a grasp suppressed now is suppressed when its turn comes, and
-            # neither its corridor nor its posture is worth computing.
-            rest = np.arange(start, len(free))
-            alive = ~suppressed_by(free.translation[rest], free.rotation[rest], near_t, near_R)
-            chunk = rest[alive][:CHUNK]
-            start = int(chunk[-1]) + 1 if len(chunk) else len(free)
-            ctx.add_count("suppressed", int((~alive[: start - int(rest[0])]).sum()))
-            if len(chunk) == 0:
+        n = len(free)
+        # suppressed by an accepted grasp; updated at each acceptance, one vector test
+        gone = np.zeros(n, bool)
+        if kept is not None and len(kept) and n:
+            gone = suppressed_by(free.translation, free.rotation, kept.translation, kept.rotation)
+        posed: dict[int, tuple[collision.PosedHands, int]] = {}  # corridor clear: its posture
+        checked = np.zeros(n, bool)  # corridor computed
+        for j in range(n):
+            if len(accepted) >= budget:
                 break
-            corridor_hit = collision.corridor_hits(
-                cs, centers[chunk], radii, free.rotation[chunk, :, 0], opts.approach_distance
-            )
-            ctx.add_count("corridor_removed", int(corridor_hit.sum()))
-            clear = chunk[~corridor_hit]
-            posed = collision.PosedHands(
-                collision.posed_primitives(ctx.hand, free.q_preshape[clear], free.wrist[clear]),
-                centers[clear],
-                radii,
-            )
-            for i, j in enumerate(clear.tolist()):
-                if suppressed(free.translation[j], free.rotation[j], near_t, near_R):
-                    ctx.add_count("suppressed", 1)
+            if gone[j]:
+                ctx.add_count("suppressed", 1)
+                continue
+            if not checked[j]:
+                batch = _tentative(free, np.flatnonzero(~gone[j:] & ~checked[j:]) + j)
+                checked[batch] = True
+                hit = collision.corridor_hits(
+                    cs, centers[batch], radii, free.rotation[batch, :, 0], opts.approach_distance
+                )
+                ctx.add_count("corridor_removed", int(hit.sum()))
+                clear = batch[~hit]
+                if len(clear) == 0:
                     continue
-                refused = next((t for t in checks if not t.holds(ctx, free, j)), None)
-                if refused is not None:
-                    ctx.add_count(f"{refused.name}_removed", 1)
-                    continue
-                approach = free.rotation[j, :, 0]
-                if collision.verify_one(cs, posed, i, approach, opts.approach_distance):
-                    accepted.append(j)
-                    near_t.append(free.translation[j])
-                    near_R.append(free.rotation[j])
-                else:
-                    ctx.add_count("verification_removed", 1)
-                if len(accepted) >= budget:
-                    break
+                hands = collision.PosedHands(
+                    collision.posed_primitives(ctx.hand, free.q_preshape[clear], free.wrist[clear]),
+                    centers[clear],
+                    radii,
+                )
+                posed.update({int(c): (hands, i) for i, c in enumerate(clear)})
+            if j not in posed:  # its corridor collides
+                continue
+            refused = next((t for t in checks if not t.holds(ctx, free, j)), None)
+            if refused is not None:
+                ctx.add_count(f"{refused.name}_removed", 1)
+                continue
+            hands, i = posed[j]
+            if collision.verify_one(cs, hands, i, free.rotation[j, :, 0], opts.approach_distance):
+                accepted.append(j)
+                gone |= suppressed_by(
+                    free.translation, free.rotation, free.translation[j : j + 1],
+                    free.rotation[j : j + 1],
+                )  # fmt: skip
+            else:
+                ctx.add_count("verification_removed", 1)
         result = free.take(np.asarray(accepted, np.int64))
         result.collision_free[:] = True
         return result
 
 
-def suppressed_by(
+def _tentative(free: GraspArray, candidates: np.ndarray) -> np.ndarray:
+    """The first ``CHUNK`` of ``candidates`` (indices into ``free``, ascending, starting with
+    the one the walk is at) that survive NMS among themselves if each is accepted: the grasps
+    that may still be decided before a later acceptance could suppress them."""
+    head = candidates[: 4 * CHUNK]
+    t, R = free.translation[head], free.rotation[head]
+    near = suppressed_pairs(t, R, t, R)  # (W,W): row k within the radii of column p
+    picked: list[int] = []
+    blocked = np.zeros(len(head), bool)
+    for k in range(len(head)):
+        if blocked[k]:
+            continue
+        picked.append(k)
+        if len(picked) == CHUNK:
+            break
+        blocked |= near[:, k]
+    return head[np.asarray(picked, np.int64)]
+
+
+def suppressed_pairs(
     t: np.ndarray,
     R: np.ndarray,
-    kept_t: list[np.ndarray],
-    kept_R: list[np.ndarray],
+    kept_t: np.ndarray,
+    kept_R: np.ndarray,
     translation: float = NMS_TRANSLATION,
     rotation: float = NMS_ROTATION,
 ) -> np.ndarray:
-    """(K,) bool: grasp k at t[k] (K,3), R[k] (K,3,3) lies within `translation` (m) and
-    `rotation` (rad) of a kept one (kept_t, kept_R: their translations and rotations; the rule
-    of GraspArray.nms)."""
-    if not kept_t or len(t) == 0:
-        return np.zeros(len(t), bool)
-    d = np.linalg.norm(t[:, None] - np.asarray(kept_t)[None], axis=2)  # (K,P)
-    tr = np.einsum("pab,kab->kp", np.asarray(kept_R), R)
+    """(K,P) bool: grasp k at t[k] (K,3), R[k] (K,3,3) lies within `translation` (m) and
+    `rotation` (rad) of kept grasp p (kept_t (P,3), kept_R (P,3,3)), the rule of
+    GraspArray.nms."""
+    d = np.linalg.norm(t[:, None] - kept_t[None], axis=2)
+    tr = np.einsum("pab,kab->kp", kept_R, R)
     ang = np.arccos(np.clip((tr - 1) / 2, -1, 1))
-    return ((d < translation) & (ang < rotation)).any(axis=1)
+    return (d < translation) & (ang < rotation)
 
 
-def suppressed(
-    t: np.ndarray,
-    R: np.ndarray,
-    kept_t: list[np.ndarray],
-    kept_R: list[np.ndarray],
-    translation: float = NMS_TRANSLATION,
-    rotation: float = NMS_ROTATION,
-) -> bool:
-    """``suppressed_by`` of one grasp t (3,), R (3,3)."""
-    return bool(suppressed_by(t[None], R[None], kept_t, kept_R, translation, rotation)[0])
+def suppressed_by(t: np.ndarray, R: np.ndarray, kept_t, kept_R) -> np.ndarray:
+    """(K,) bool: grasp k (t (K,3), R (K,3,3)) lies within the NMS radii of a kept grasp
+    (kept_t (P,3), kept_R (P,3,3), P may be 0)."""
+    kept_t, kept_R = np.asarray(kept_t).reshape(-1, 3), np.asarray(kept_R).reshape(-1, 3, 3)
+    if len(kept_t) == 0 or len(t) == 0:
+        return np.zeros(len(t), bool)
+    return suppressed_pairs(t, R, kept_t, kept_R).any(axis=1)
