@@ -45,6 +45,7 @@ from multigrasp.planning.preprocess import (
     ball_crop,
     crop,
     preprocess,
+    surface_points,
     validate_cloud,
     validate_pose,
 )
@@ -569,8 +570,7 @@ class Tracker:
         near = np.asarray(scene.tree.query_ball_point(p_cam, radius), np.int64)
         if len(near):
             # sensor speckle is not a surface (as the planner's seeds)
-            counts = scene.tree.query_ball_point(scene.points[near], r=0.015, return_length=True)
-            near = near[counts >= 5]
+            near = near[surface_points(scene, near)]
         if len(near) == 0:
             return None
         if len(near) > cfg.max_seeds:
