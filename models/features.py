@@ -59,6 +59,14 @@ def seed_neighbourhoods(
     Returns:
         (M,k,3) float32, grasp-frame coordinates / max_width, nearest first.
     """
+    return in_grasp_frames(nearest_offsets(points, centres, k), rotations, max_width)
+
+
+def nearest_offsets(points: np.ndarray, centres: np.ndarray, k: int = NEIGHBOURS) -> np.ndarray:
+    """(M,k,3) float64: the offsets (m) from each centre (M,3) to its ``k`` nearest points of
+    ``points`` (N,3) thinned to one per ``NEIGHBOURHOOD_VOXEL``, nearest first (fewer points:
+    the nearest repeated). The part of :func:`seed_neighbourhoods` that needs no grasp frame,
+    so a plan starts it before the representation has chosen the frames."""
     centres = np.asarray(centres, np.float64).reshape(-1, 3)
     pts = np.asarray(points, np.float64).reshape(-1, 3)
     if len(pts) == 0:
@@ -70,9 +78,14 @@ def seed_neighbourhoods(
     _, idx = tree.query(centres, k=kk, workers=-1 if len(centres) > 64 else 1)
     idx = np.asarray(idx).reshape(len(centres), kk)
     rel = cloud[idx] - centres[:, None, :]
-    local = (rel @ np.asarray(rotations, np.float64)) / max_width  # (M,K,3) @ (M,3,3)
     if kk < k:
-        local = np.concatenate([local, np.repeat(local[:, :1], k - kk, axis=1)], axis=1)
+        rel = np.concatenate([rel, np.repeat(rel[:, :1], k - kk, axis=1)], axis=1)
+    return rel
+
+
+def in_grasp_frames(offsets: np.ndarray, rotations: np.ndarray, max_width: float) -> np.ndarray:
+    """(M,K,3) float32: offsets (M,K,3) m in the grasp frames (M,3,3), / max_width (m)."""
+    local = (offsets @ np.asarray(rotations, np.float64)) / max_width  # (M,K,3) @ (M,3,3)
     return local.astype(np.float32)
 
 

@@ -8,6 +8,7 @@ stage's. Everything is in the cloud (camera) frame, metres, until the ``frame`` 
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -19,6 +20,7 @@ from multigrasp.models.representation.base import Representation
 from multigrasp.planning.grasps import GraspArray
 from multigrasp.planning.options import PlanOptions
 from multigrasp.planning.preprocess import SceneCloud
+from multigrasp.planning.threads import background
 
 
 @dataclass
@@ -82,10 +84,24 @@ class PlanContext:
         self.counts[name] = int(self.counts.get(name, 0)) + int(value)
 
     def memo(self, key: str, compute: Callable[[], Any]) -> Any:
-        """``compute()``, once per plan: what several stages derive from the same inputs."""
+        """``compute()``, once per plan: what several stages derive from the same inputs.
+        Started ahead (:meth:`ahead`), it is that result, waited for."""
         if key not in self._memo:
             self._memo[key] = compute()
-        return self._memo[key]
+        value = self._memo[key]
+        if isinstance(value, Future):
+            value = self._memo[key] = value.result()
+        return value
+
+    def collect(self, key: str) -> Any:
+        """What :meth:`ahead` started under ``key`` (waited for), or None if nothing was."""
+        return self.memo(key, lambda: None)
+
+    def ahead(self, key: str, compute: Callable[[], Any]) -> None:
+        """Start ``memo(key, compute)`` now on a background thread (``threads.background``):
+        a stage's work whose inputs are already there, overlapping the stages before it."""
+        if key not in self._memo:
+            self._memo[key] = background(compute)
 
     def seed_centroids(self) -> np.ndarray:
         """(M,3) centroid of each seed's object segment (``ranking.segment_centroids``),

@@ -201,10 +201,14 @@ class Planner:
         return ctx
 
     def run(self, ctx: PlanContext, stages: Sequence[Stage]) -> PlanContext:
-        """Run ``stages`` in order on ``ctx``, timing each (ms, summed by stage name)."""
-        for stage in stages:
+        """Run ``stages`` in order on ``ctx``, timing each (ms, summed by stage name); right
+        after a stage, the ``ahead`` of the later stages that start after it."""
+        for k, stage in enumerate(stages):
             t0 = time.perf_counter()
             stage.run(ctx)
+            for later in stages[k + 1 :]:
+                if getattr(later, "starts_after", None) == stage.name:
+                    later.ahead(ctx)
             ms = (time.perf_counter() - t0) * 1000.0
             ctx.timing[stage.name] = ctx.timing.get(stage.name, 0.0) + ms
         return ctx

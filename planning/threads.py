@@ -1,4 +1,4 @@
-"""Thread settings of the numeric libraries during a plan.
+"""Threads during a plan: the numeric libraries' settings, and work started ahead.
 
 numpy's and scipy's OpenBLAS split even tiny products (a RANSAC plane test, 2000×3 by 3×200)
 over every core with spin-waiting threads: on a 2-core machine that other processes share, a
@@ -12,10 +12,13 @@ from __future__ import annotations
 
 import contextlib
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
+from typing import Any, TypeVar
 
 from threadpoolctl import ThreadpoolController
 
+T = TypeVar("T")
 _lock = threading.Lock()
 _controller: ThreadpoolController | None = None
 
@@ -35,3 +38,21 @@ def single_threaded_blas() -> Iterator[None]:
     other threads share the setting until the last block exits, which changes only speed)."""
     with _openblas().limit(limits=1):
         yield
+
+
+#: Worker threads for work a plan starts ahead of the stage that needs it (``background``).
+BACKGROUND_THREADS = 2
+_background: ThreadPoolExecutor | None = None
+
+
+def background(fn: Callable[..., T], *args: Any) -> Future[T]:
+    """``fn(*args)`` on a shared pool of worker threads; the result (or the exception) is
+    the future's. For work that releases the GIL (KD-tree builds and queries, the compiled
+    kernels), started while the calling thread does something else: on 2 cores it fills the
+    core a stage leaves idle. ``fn`` must not wait on another background future (the pool is
+    small and shared by concurrent plans)."""
+    global _background
+    with _lock:
+        if _background is None:
+            _background = ThreadPoolExecutor(BACKGROUND_THREADS, thread_name_prefix="plan-ahead")
+    return _background.submit(fn, *args)

@@ -376,12 +376,9 @@ class AnalyticRepresentation:
 
         pad = nbr >= cloud.shape[0]
         nbr = np.where(pad, 0, nbr)
-        rel = cloud[nbr].astype(np.float32) - seeds[:, None, :]
-        nrm = cloud_normals[nbr].astype(np.float32)
         # Neighbour 0 is the seed itself, exact position and normal.
-        rel = np.concatenate([np.zeros((m, 1, 3), np.float32), rel], axis=1)
-        nrm = np.concatenate([normals[seed_index][:, None, :], nrm], axis=1)
         pad = np.concatenate([np.zeros((m, 1), bool), pad], axis=1)
+        seed_normals = normals[seed_index]
 
         views = perturbed_views(normals[seed_index], self.num_views, self.view_tilt)  # (M,V,3)
         v = views.shape[1]
@@ -397,8 +394,15 @@ class AnalyticRepresentation:
         zs = np.empty((m, v, k), np.float32)
 
         def block(lo: int, hi: int) -> None:
+            # the block's neighbours gathered here, on the worker thread
+            rel = np.empty((hi - lo, k, 3), np.float32)
+            rel[:, 0] = 0.0
+            rel[:, 1:] = cloud[nbr[lo:hi]] - seeds[lo:hi, None, :]
+            nrm = np.empty((hi - lo, k, 3), np.float32)
+            nrm[:, 0] = seed_normals[lo:hi]
+            nrm[:, 1:] = cloud_normals[nbr[lo:hi]]
             self._extremes(
-                rel[lo:hi],
+                rel,
                 pad[lo:hi],
                 frames32[lo:hi],
                 kc[lo:hi],
@@ -411,7 +415,7 @@ class AnalyticRepresentation:
                 xs[lo:hi],
                 ys[lo:hi],
                 zs[lo:hi],
-                nrm[lo:hi],
+                nrm,
                 frames32[lo:hi],
                 safe_half[lo:hi],
             )

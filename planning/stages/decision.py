@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from multigrasp.errors import InvalidParameterError
+from multigrasp.models.features import nearest_offsets, needs_points
 from multigrasp.planning.cells import (
     explore_cells,
     in_approach_cone,
@@ -47,10 +48,20 @@ class Decide:
     leave above the cut (``planning.pruning``; exact, so the plan is the same)."""
 
     name = "decision"
+    #: the raw neighbourhoods of a points-reading model need only the seeds
+    starts_after = "seeds"
 
     def __init__(self, floor: AntipodalFloor | None = ANTIPODAL_FLOOR, prune: bool = False):
         self.floor = floor
         self.prune = prune
+
+    def ahead(self, ctx: PlanContext) -> None:
+        """Start the seeds' nearest raw points (``features.nearest_offsets``) for a model
+        that reads them: a KD-tree build and query that release the GIL, overlapping the
+        representation."""
+        if ctx.decision is not None and needs_points(ctx.decision.input) and len(ctx.seeds):
+            raw, centres = ctx.scene.raw_points, ctx.scene.points[ctx.seeds]
+            ctx.ahead("nearest", lambda: nearest_offsets(raw, centres))
 
     def run(self, ctx: PlanContext) -> None:
         floor = self.floor if self.floor is not None and self.floor.active(ctx) else None
@@ -70,11 +81,14 @@ class Decide:
                     else None
                 )
                 ceiling = score_ceiling(weight, aw, part.rep.scores.shape)
+            # the first part's seeds are the scene's own; augmented copies move them
+            nearest = ctx.collect("nearest") if part is ctx.parts[0] else None
             scores.append(
                 ranked_cells(
-                    part.rep, ctx.hand, valid, ctx.decision, ctx.scene.raw_points, ceiling, tau
+                    part.rep, ctx.hand, valid, ctx.decision, ctx.scene.raw_points, ceiling, tau,
+                    nearest,
                 )
-            )
+            )  # fmt: skip
         ctx.scores = scores
         ctx.count("seeds_scored", _seeds_with_cells(scores[0]))
 
