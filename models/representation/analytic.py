@@ -357,7 +357,7 @@ class AnalyticRepresentation:
         if self.neighbour_voxel:
             keep = first_per_voxel(points, float(self.neighbour_voxel))
             cloud, cloud_normals = points[keep], normals[keep]
-            cloud_tree = cKDTree(cloud)
+            cloud_tree = cKDTree(cloud, balanced_tree=False)
         else:
             cloud, cloud_normals = points, normals
             cloud_tree = tree if tree is not None else cKDTree(points)
