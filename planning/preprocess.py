@@ -7,6 +7,7 @@ camera, and the support plane (RANSAC). All arrays are in the cloud (camera) fra
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,6 +24,7 @@ from multigrasp.errors import (
 )
 from multigrasp.models.compiled import kernel
 from multigrasp.models.voxels import group_by_voxel, voxel_centroids
+from multigrasp.planning.threads import background
 
 #: Fewer points than this cannot hold a graspable object plus its support.
 MIN_POINTS = 10
@@ -347,6 +349,10 @@ def preprocess(
             f"the cloud covers only {len(vox)} voxels of {voxel_size * 1000:.0f} mm; "
             "it is too small to hold a graspable object"
         )
+    # The voxels' KD-tree (unbalanced: half the build time, the same neighbours) and the
+    # view's bounds need neither plane nor normals: built on background threads meanwhile.
+    tree = background(functools.partial(cKDTree, vox, balanced_tree=False))
+    view = background(view_bounds, pts) if support_plane else None
     cam = np.zeros(3, np.float32)
     up = None if T is None else T[:3, :3].T @ np.array([0.0, 0.0, 1.0])
     plane = fit_support_plane(vox, cam, up, rng) if support_plane else None
@@ -373,11 +379,10 @@ def preprocess(
         raw_voxel=raw_voxel,
         camera_position=cam,
         up=up,
-        # Unbalanced: half the build time; queries find the same points.
-        tree=cKDTree(vox, balanced_tree=False),
+        tree=tree.result(),
         voxel_size=voxel_size,
         # Only a cloud that holds a support plane is taken for a whole camera view.
-        view=view_bounds(pts) if plane is not None else None,
+        view=view.result() if plane is not None else None,
     )
 
 
