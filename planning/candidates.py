@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from multigrasp.hands.hand import Hand
-from multigrasp.models.representation.base import Representation
+from multigrasp.models.representation.base import Representation, grasp_rotation
 from multigrasp.planning.context import Part
 from multigrasp.planning.grasps import GraspArray, frame_pose
 
@@ -70,7 +70,8 @@ def build(
             continue
         _, m, a, d, c = cell.T
         rep = part.rep
-        R = (part.back @ rep.rotations()[m, a]).astype(np.float32)
+        # only the cells taken: (M,A) rotations of every seed would be 20x the work
+        R = (part.back @ grasp_rotation(rep.views[m], rep.angles[a])).astype(np.float32)
         width = rep.widths[m, a, d]
         cfg = hand.grasp_configuration(c, width, rep.depths[d])
         wrist = frame_pose(R, rep.points[m]) @ cfg.wrist_in_grasp
