@@ -24,6 +24,8 @@ All arrays are in the cloud frame, metres.
 
 from __future__ import annotations
 
+import threading
+import weakref
 from dataclasses import dataclass
 
 import fcl
@@ -194,19 +196,44 @@ def _runs_collide(cs, centers, radii, gc, gr, b: np.ndarray, g: np.ndarray) -> n
     return out
 
 
+#: Posed geometry kept per hand and posing function (postures; ~2 KB each): the pre-shapes
+#: come from the hand's finite width table, so plans keep asking for the same few hundred.
+POSTURE_CACHE = 4096
+_posed: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_posed_lock = threading.Lock()
+
+
 def _per_posture(fn, q: np.ndarray, posed: tuple[int, ...]):
-    """fn(q) for postures q (K,J), evaluated once per distinct posture.
+    """fn(q) for postures q (K,J), evaluated once per distinct posture, and across plans once
+    per posture at all (``POSTURE_CACHE`` per hand).
 
     Pre-shapes come from the hand's 1 mm width table, so K candidates share far fewer
-    postures, and forward kinematics is the costliest part of posing hands. The outputs listed
-    in `posed` have a leading K axis and are expanded back; the others (radii, half extents)
-    are per-primitive constants.
+    postures, and forward kinematics is the costliest part of posing hands. ``fn`` is a bound
+    posing method of a Hand (``sphere_cover``, ``capsules``, ``boxes``); the outputs listed in
+    `posed` have a leading K axis and are expanded back, the others (radii, half extents)
+    are per-primitive constants. A posture's rows do not depend on the others posed with it,
+    so cached and fresh results are the same numbers.
     """
-    uq, inverse = np.unique(q, axis=0, return_inverse=True)
-    if len(uq) == len(q):
+    if len(q) == 0:
         return fn(q)
+    uq, inverse = np.unique(q, axis=0, return_inverse=True)
     inverse = inverse.reshape(-1)
-    return tuple(np.asarray(o)[inverse] if i in posed else o for i, o in enumerate(fn(uq)))
+    with _posed_lock:
+        cache = _posed.setdefault(fn.__self__, {}).setdefault(fn.__name__, {})
+    keys = [row.tobytes() for row in uq]
+    rows = [cache.get(k) for k in keys]
+    missing = [i for i, r in enumerate(rows) if r is None]
+    if missing:
+        out = fn(uq[missing])
+        if len(cache) + len(missing) > POSTURE_CACHE:
+            cache.clear()
+        for n, i in enumerate(missing):
+            rows[i] = tuple(o[n].copy() if k in posed else o for k, o in enumerate(out))
+            cache[keys[i]] = rows[i]
+    return tuple(
+        np.stack([r[k] for r in rows])[inverse] if k in posed else rows[0][k]
+        for k in range(len(rows[0]))
+    )
 
 
 def posed_spheres(hand, q: np.ndarray, wrist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -143,3 +143,27 @@ def test_fingers_out_of_view_next_to_an_object_the_border_cuts(hand):
     # a block wholly in view: a finger out of view is not next to anything the border cuts
     small = _block([0.25, 0, 0.57], [0.02, 0.03, 0.06])
     assert not _unseen(hand, _table_cloud(small), [0.25, 0, 0.54], width=0.09)
+
+
+def test_posed_geometry_cached_by_posture_is_the_fresh_geometry(hand, monkeypatch):
+    rng = np.random.default_rng(4)
+    lo, hi = hand.chain.closed, hand.chain.open
+    q = lo + rng.random((6, len(lo))) * (hi - lo)
+    q = q[[0, 1, 2, 0, 3, 4, 5, 1]]  # repeats within one batch
+    wrist = np.repeat(np.eye(4)[None], len(q), axis=0)
+    fresh = hand.sphere_cover(q)[0]
+    first, _ = collision.posed_spheres(hand, q, wrist)
+    calls = []
+    real = type(hand).sphere_cover
+
+    def sphere_cover(self, x):
+        calls.append(len(x))
+        return real(self, x)
+
+    monkeypatch.setattr(type(hand), "sphere_cover", sphere_cover)
+    again, _ = collision.posed_spheres(hand, q[::-1], wrist)  # every posture cached by now
+    np.testing.assert_array_equal(first, fresh)
+    np.testing.assert_array_equal(again, fresh[::-1])
+    assert calls == []
+    collision.posed_spheres(hand, q[:2] + 1e-3, wrist[:2])  # new postures: posed, once each
+    assert calls == [2]
