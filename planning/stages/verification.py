@@ -17,6 +17,7 @@ from multigrasp.planning import collision
 from multigrasp.planning.context import PlanContext
 from multigrasp.planning.grasps import GraspArray
 from multigrasp.planning.ranking import CONTACT_CHECK
+from multigrasp.planning.threads import background
 
 #: Survivors of the final-pose check whose corridors are checked at once.
 CHUNK = 32
@@ -74,12 +75,16 @@ class Verify:
                 posed.update({int(c): (hands, i) for i, c in enumerate(clear)})
             if j not in posed:  # its corridor collides
                 continue
+            hands, i = posed[j]
+            exact = (hands, i, free.rotation[j, :, 0], opts.approach_distance)
+            # The exact check (mostly KD-tree queries, which release the GIL) runs on a
+            # background thread while this one tests the terms (mostly small numpy steps).
+            pending = background(collision.verify_one, cs, *exact) if checks else None
             refused = next((t for t in checks if not t.holds(ctx, free, j)), None)
-            if refused is not None:
+            if refused is not None:  # its exact check is left to finish unread
                 ctx.add_count(f"{refused.name}_removed", 1)
                 continue
-            hands, i = posed[j]
-            if collision.verify_one(cs, hands, i, free.rotation[j, :, 0], opts.approach_distance):
+            if pending.result() if pending else collision.verify_one(cs, *exact):
                 accepted.append(j)
                 gone |= suppressed_by(
                     free.translation, free.rotation, free.translation[j : j + 1],
