@@ -62,25 +62,33 @@ def seed_neighbourhoods(
     return in_grasp_frames(nearest_offsets(points, centres, k), rotations, max_width)
 
 
-def nearest_offsets(points: np.ndarray, centres: np.ndarray, k: int = NEIGHBOURS) -> np.ndarray:
+def nearest_offsets(points, centres: np.ndarray, k: int = NEIGHBOURS) -> np.ndarray:
     """(M,k,3) float64: the offsets (m) from each centre (M,3) to its ``k`` nearest points of
     ``points`` (N,3) thinned to one per ``NEIGHBOURHOOD_VOXEL``, nearest first (fewer points:
-    the nearest repeated). The part of :func:`seed_neighbourhoods` that needs no grasp frame,
-    so a plan starts it before the representation has chosen the frames."""
+    the nearest repeated). The part of :func:`seed_neighbourhoods` that needs no grasp frame.
+    ``points`` may also be the :func:`neighbour_cloud` of them, built once."""
+    cloud, tree = points if isinstance(points, tuple) else neighbour_cloud(points, centres)
     centres = np.asarray(centres, np.float64).reshape(-1, 3)
-    pts = np.asarray(points, np.float64).reshape(-1, 3)
-    if len(pts) == 0:
-        pts = centres[:1] if len(centres) else np.zeros((1, 3))
-    cloud = pts[first_per_voxel(pts, NEIGHBOURHOOD_VOXEL)]
     kk = min(k, len(cloud))
-    # An unbalanced tree builds in half the time and answers the same nearest points.
-    tree = cKDTree(cloud, balanced_tree=False)
     _, idx = tree.query(centres, k=kk, workers=-1 if len(centres) > 64 else 1)
     idx = np.asarray(idx).reshape(len(centres), kk)
     rel = cloud[idx] - centres[:, None, :]
     if kk < k:
         rel = np.concatenate([rel, np.repeat(rel[:, :1], k - kk, axis=1)], axis=1)
     return rel
+
+
+def neighbour_cloud(points: np.ndarray, centres: np.ndarray | None = None):
+    """(cloud (P,3) float64, its cKDTree): ``points`` (N,3) m thinned to the first point per
+    ``NEIGHBOURHOOD_VOXEL``, where neighbourhoods are looked up (the seeds' own ``centres``
+    (M,3) stand in for an empty cloud). No seed is needed, so a plan builds it ahead."""
+    pts = np.asarray(points, np.float64).reshape(-1, 3)
+    if len(pts) == 0:
+        c = np.asarray(centres, np.float64).reshape(-1, 3) if centres is not None else pts
+        pts = c[:1] if len(c) else np.zeros((1, 3))
+    cloud = pts[first_per_voxel(pts, NEIGHBOURHOOD_VOXEL)]
+    # An unbalanced tree builds in half the time and answers the same nearest points.
+    return cloud, cKDTree(cloud, balanced_tree=False)
 
 
 def in_grasp_frames(offsets: np.ndarray, rotations: np.ndarray, max_width: float) -> np.ndarray:

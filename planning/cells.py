@@ -52,16 +52,15 @@ def ranked_cells(
     hand: Hand,
     valid: np.ndarray,
     decision,
-    raw_points: np.ndarray,
+    raw_points,
     ceiling: np.ndarray | None = None,
     tau: float = 0.0,
-    nearest: np.ndarray | None = None,
 ) -> np.ndarray:
     """(M,A,D,C) exploit scores of the ``valid`` cells: the decision model's success
     probability, or without a model the antipodal prior (``type_prior``); 0 elsewhere.
     raw_points (R,3): the observed cloud, for a decision model that reads raw neighbourhoods
-    (the shipped Inspire model) instead of the representation; nearest (M,K,3): the seeds'
-    ``features.nearest_offsets`` in it, when already computed. ceiling (M,A,D), tau: the
+    (the shipped Inspire model) instead of the representation, or its
+    ``features.neighbour_cloud`` when already built. ceiling (M,A,D), tau: the
     ranking's score bound and cut (``pruning.model_rows``): the model runs only on the rows
     whose cells can reach tau (the others are left 0, which the cut would make them)."""
     M, A, D = rep.scores.shape
@@ -73,7 +72,7 @@ def ranked_cells(
         rows = np.flatnonzero(needed.any(axis=1))  # seeds worth a forward pass
         score = np.zeros((M, A, D, C), np.float32)
         if len(rows):
-            inputs = decision_input(decision, rep, hand, raw_points, rows, nearest)
+            inputs = decision_input(decision, rep, hand, raw_points, rows)
             score[rows] = decision.predict(inputs, needed=needed[rows])
     else:
         d_idx = np.broadcast_to(np.arange(D)[None, None, :], (M, A, D))
@@ -138,23 +137,18 @@ def decision_input(
     decision,
     rep: Representation,
     hand: Hand,
-    raw_points: np.ndarray,
+    raw_points,
     rows: np.ndarray,
-    nearest: np.ndarray | None = None,
 ):
     """What the decision model reads for the seeds ``rows`` (R,): their representation
     features (R,A,D,2), for a ``"points"`` model their raw neighbourhoods (R,K,3) in their
     angle-0 grasp frames, for a ``"both"`` model the two joined (``features.joint_inputs``).
-    nearest: optional (M,K,3) ``features.nearest_offsets`` of every seed of ``rep``."""
+    raw_points: (R,3) m, or their ``features.neighbour_cloud``."""
     features = rep.features()[rows]
     if not needs_points(decision.input):
         return features
     frames = grasp_rotation(rep.views[rows], np.zeros(len(rows), np.float32))
-    if nearest is None:
-        nearest = nearest_offsets(raw_points, rep.points[rows])
-    else:
-        nearest = nearest[rows]
-    local = in_grasp_frames(nearest, frames, hand.max_width)
+    local = in_grasp_frames(nearest_offsets(raw_points, rep.points[rows]), frames, hand.max_width)
     return model_inputs(decision.input, features, local)
 
 

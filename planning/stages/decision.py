@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from multigrasp.errors import InvalidParameterError
-from multigrasp.models.features import nearest_offsets, needs_points
+from multigrasp.models.features import needs_points, neighbour_cloud
 from multigrasp.planning.cells import (
     explore_cells,
     in_approach_cone,
@@ -48,20 +48,20 @@ class Decide:
     leave above the cut (``planning.pruning``; exact, so the plan is the same)."""
 
     name = "decision"
-    #: the raw neighbourhoods of a points-reading model need only the seeds
-    starts_after = "seeds"
+    #: the raw cloud a points-reading model looks neighbourhoods up in needs only the scene
+    starts_after = "preprocess"
 
     def __init__(self, floor: AntipodalFloor | None = ANTIPODAL_FLOOR, prune: bool = False):
         self.floor = floor
         self.prune = prune
 
     def ahead(self, ctx: PlanContext) -> None:
-        """Start the seeds' nearest raw points (``features.nearest_offsets``) for a model
-        that reads them: a KD-tree build and query that release the GIL, overlapping the
-        representation."""
-        if ctx.decision is not None and needs_points(ctx.decision.input) and len(ctx.seeds):
-            raw, centres = ctx.scene.raw_points, ctx.scene.points[ctx.seeds]
-            ctx.ahead("nearest", lambda: nearest_offsets(raw, centres))
+        """Start the thinned raw cloud and its KD-tree (``features.neighbour_cloud``) for a
+        model that reads raw neighbourhoods: work that releases the GIL, overlapping the
+        seeds and the representation."""
+        if ctx.decision is not None and needs_points(ctx.decision.input):
+            raw = ctx.scene.raw_points
+            ctx.ahead("neighbour_cloud", lambda: neighbour_cloud(raw))
 
     def run(self, ctx: PlanContext) -> None:
         floor = self.floor if self.floor is not None and self.floor.active(ctx) else None
@@ -81,14 +81,10 @@ class Decide:
                     else None
                 )
                 ceiling = score_ceiling(weight, aw, part.rep.scores.shape)
-            # the first part's seeds are the scene's own; augmented copies move them
-            nearest = ctx.collect("nearest") if part is ctx.parts[0] else None
+            points = ctx.collect("neighbour_cloud") or ctx.scene.raw_points
             scores.append(
-                ranked_cells(
-                    part.rep, ctx.hand, valid, ctx.decision, ctx.scene.raw_points, ceiling, tau,
-                    nearest,
-                )
-            )  # fmt: skip
+                ranked_cells(part.rep, ctx.hand, valid, ctx.decision, points, ceiling, tau)
+            )
         ctx.scores = scores
         ctx.count("seeds_scored", _seeds_with_cells(scores[0]))
 
