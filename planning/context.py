@@ -108,4 +108,7 @@ class PlanContext:
         computed once for the scorers that need it (the parts share the seeds)."""
         from multigrasp.planning.ranking import segment_centroids
 
-        return self.memo("centroids", lambda: segment_centroids(self.scene, self.seeds))
+        return self.memo(
+            "centroids",
+            lambda: segment_centroids(self.scene, self.seeds, self.collect("segments")),
+        )

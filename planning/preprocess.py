@@ -407,7 +407,8 @@ def object_segments(scene: SceneCloud, link: float = 0.012) -> np.ndarray:
     if len(obj) == 0:
         return labels
     pts = scene.points[obj]
-    pairs = cKDTree(pts).query_pairs(link, output_type="ndarray")
+    # the pairs are a set (their order does not reach the labels): an unbalanced tree will do
+    pairs = cKDTree(pts, balanced_tree=False).query_pairs(link, output_type="ndarray")
     graph = coo_matrix((np.ones(len(pairs), bool), (pairs[:, 0], pairs[:, 1])), (len(obj),) * 2)
     seg = connected_components(graph, directed=False)[1]
     stray = np.bincount(seg)[seg] < MIN_SEGMENT

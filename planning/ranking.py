@@ -214,10 +214,13 @@ def score_bound(ctx: PlanContext) -> tuple[float, np.ndarray | None]:
 
 
 # ----------------------------------------------------------------------------- functions
-def segment_centroids(scene: SceneCloud, seed_index: np.ndarray) -> np.ndarray:
+def segment_centroids(
+    scene: SceneCloud, seed_index: np.ndarray, labels: np.ndarray | None = None
+) -> np.ndarray:
     """(M,3) float64 centroid (m, cloud frame) of each seed's object segment
-    (``preprocess.object_segments``); NaN for a seed on no segment (the table, a stray)."""
-    labels = object_segments(scene)
+    (``preprocess.object_segments``, or its ``labels`` (N,) when already computed); NaN for a
+    seed on no segment (the table, a stray)."""
+    labels = object_segments(scene) if labels is None else labels
     seg = labels[seed_index]
     out = np.full((len(seed_index), 3), np.nan)
     obj = labels >= 0

@@ -11,15 +11,26 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from multigrasp.planning.context import Part, PlanContext
+from multigrasp.planning.preprocess import object_segments
 from multigrasp.planning.pruning import approach_test, hopeless_seeds
-from multigrasp.planning.ranking import score_bound
+from multigrasp.planning.ranking import LEVER_ARM_WEIGHT, score_bound
 
 
 class Represent:
     name = "representation"
 
+    #: the pruning's lever-arm weights need the object segments, which need only the scene
+    starts_after = "preprocess"
+
     def __init__(self, prune: bool = False):
         self.prune = prune
+
+    def ahead(self, ctx: PlanContext) -> None:
+        """With pruning, start the scene's object segments (``preprocess.object_segments``:
+        a KD-tree and its pairs, which release the GIL) during the seeds stage."""
+        if self.prune and LEVER_ARM_WEIGHT.active(ctx):
+            scene = ctx.scene
+            ctx.ahead("segments", lambda: object_segments(scene))
 
     def run(self, ctx: PlanContext) -> None:
         scene, seeds, model = ctx.scene, ctx.seeds, ctx.representation
