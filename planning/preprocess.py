@@ -317,8 +317,11 @@ def _refine_plane(points: np.ndarray, plane: np.ndarray, threshold: float) -> np
     if len(inl) < 3:
         return plane
     c = inl.mean(axis=0)
-    _, _, vt = np.linalg.svd(inl - c, full_matrices=False)
-    n = vt[2] * np.sign(vt[2] @ plane[:3])
+    # The normal is the scatter matrix's least eigenvector: the same line as the SVD of the
+    # (R,3) inliers, from a 3x3 problem (the SVD took 2 ms of a 300k-point plan).
+    centred = inl - c
+    _, vecs = np.linalg.eigh(centred.T @ centred)
+    n = vecs[:, 0] * np.sign(vecs[:, 0] @ plane[:3])
     return np.concatenate([n, [-n @ c]])
 
 
