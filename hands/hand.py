@@ -245,15 +245,25 @@ class Hand:
 
     def capsules(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Posed capsules: segment ends a, b (K, Nc, 3) m in the wrist frame, radius (Nc,) m."""
-        T = kin.forward_kinematics(self.chain, q)
-        a = self._points(T, self._cap_link, self._cap_a)
-        b = self._points(T, self._cap_link, self._cap_b)
-        return a.astype(np.float32), b.astype(np.float32), self._cap_r.astype(np.float32)
+        return self._capsules(kin.forward_kinematics(self.chain, q))
 
     def boxes(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Posed boxes: centre (K, Nb, 3) m, rotation (K, Nb, 3, 3) (columns = box axes in the
         wrist frame), half extents (Nb, 3) m."""
+        return self._boxes(kin.forward_kinematics(self.chain, q))
+
+    def primitives(self, q: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``capsules(q) + boxes(q)`` from one forward-kinematics pass: a, b, radius, centre,
+        rotation, half extents."""
         T = kin.forward_kinematics(self.chain, q)
+        return self._capsules(T) + self._boxes(T)
+
+    def _capsules(self, T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        a = self._points(T, self._cap_link, self._cap_a)
+        b = self._points(T, self._cap_link, self._cap_b)
+        return a.astype(np.float32), b.astype(np.float32), self._cap_r.astype(np.float32)
+
+    def _boxes(self, T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         c = self._points(T, self._box_link, self._box_c)
         R = T[:, self._box_link, :3, :3] @ self._box_R
         return c.astype(np.float32), R.astype(np.float32), self._box_h.astype(np.float32)

@@ -209,7 +209,7 @@ def _per_posture(fn, q: np.ndarray, posed: tuple[int, ...]):
 
     Pre-shapes come from the hand's 1 mm width table, so K candidates share far fewer
     postures, and forward kinematics is the costliest part of posing hands. ``fn`` is a bound
-    posing method of a Hand (``sphere_cover``, ``capsules``, ``boxes``); the outputs listed in
+    posing method of a Hand (``sphere_cover``, ``primitives``); the outputs listed in
     `posed` have a leading K axis and are expanded back, the others (radii, half extents)
     are per-primitive constants. A posture's rows do not depend on the others posed with it,
     so cached and fresh results are the same numbers.
@@ -351,8 +351,7 @@ def posed_primitives(hand, q: np.ndarray, wrist: np.ndarray) -> dict[str, np.nda
     Returns cap_a, cap_b (K,Nc,3), cap_r (Nc,), box_c (K,Nb,3), box_R (K,Nb,3,3), box_h (Nb,3).
     """
     R, t = wrist[:, None, :3, :3], wrist[:, None, :3, 3]
-    a, b, r = _per_posture(hand.capsules, q, posed=(0, 1))
-    c, Rb, h = _per_posture(hand.boxes, q, posed=(0, 1))
+    a, b, r, c, Rb, h = _per_posture(hand.primitives, q, posed=(0, 1, 3, 4))
     return {
         "cap_a": np.einsum("knij,knj->kni", np.broadcast_to(R, a.shape[:2] + (3, 3)), a) + t,
         "cap_b": np.einsum("knij,knj->kni", np.broadcast_to(R, b.shape[:2] + (3, 3)), b) + t,
