@@ -33,7 +33,17 @@ class FeasibilityTable:
     def feasible(self, widths: np.ndarray, depths: np.ndarray) -> np.ndarray:
         """widths (...,) m and depths (...,) m → (..., C) bool. Widths round up to the next
         bin, like the hand's own table, so a feasible cell stays feasible."""
-        idx = np.clip(
+        return self.max_depth.T[self._bins(widths)] >= depths[..., None] + 1e-6
+
+    def feasible_at_depths(self, widths: np.ndarray, depths: np.ndarray) -> np.ndarray:
+        """``feasible(widths, depths broadcast along the last axis)`` for widths (..., D) m and
+        the D depths (D,) m of a representation's depth axis → (..., D, C) bool. Compares
+        once per (width bin, depth) and gathers booleans: a fraction of the memory traffic of
+        gathering the depth table for every cell."""
+        table = self.max_depth.T[:, None, :] >= (depths + 1e-6)[None, :, None]  # (W,D,C)
+        return table[self._bins(widths), np.arange(len(depths))]
+
+    def _bins(self, widths: np.ndarray) -> np.ndarray:
+        return np.clip(
             np.ceil(widths / self.STEP - 1e-6).astype(np.int64), 0, self.max_depth.shape[1] - 1
         )
-        return self.max_depth.T[idx] >= depths[..., None] + 1e-6

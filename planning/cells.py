@@ -40,10 +40,9 @@ def valid_cells(
     """(M,A,D,C) bool: the parallel grasp is feasible (score > 0), the type is allowed
     (``allowed`` (C,)), the seed's approach is inside the cone (``seed_ok`` (M,)) and the hand
     can pre-shape that type at that width and depth (``table``)."""
-    depth = np.broadcast_to(rep.depths[None, None, :], rep.widths.shape)
     valid = (rep.scores > 0)[..., None] & allowed[None, None, None, :]
     valid &= seed_ok[:, None, None, None]
-    valid &= table.feasible(rep.widths, depth)
+    valid &= table.feasible_at_depths(rep.widths, rep.depths)
     return valid
 
 

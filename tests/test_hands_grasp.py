@@ -331,3 +331,15 @@ def test_grasp_configuration_is_fast():
     for _ in range(5):
         h.grasp_configuration(c, w, d)
     assert (time.perf_counter() - t) / 5 < 0.015
+
+
+def test_feasibility_at_the_depth_axis_is_the_cellwise_lookup():
+    from multigrasp.hands.feasibility import FeasibilityTable
+
+    table = FeasibilityTable(get_hand("inspire"))
+    rng = np.random.default_rng(2)
+    widths = (rng.random((50, 12, 5)) * 0.12).astype(np.float32)
+    depths = np.array([0.01, 0.02, 0.03, 0.04, 0.05], np.float32)
+    cellwise = table.feasible(widths, np.broadcast_to(depths, widths.shape))
+    assert 0 < cellwise.mean() < 1
+    np.testing.assert_array_equal(table.feasible_at_depths(widths, depths), cellwise)
