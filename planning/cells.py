@@ -26,6 +26,12 @@ from multigrasp.planning.pruning import approach_test, model_rows
 DEPTH_TIE_BREAK = 1e-4
 
 
+def seeds_with_cells(cells: np.ndarray) -> int:
+    """How many seeds (rows of (M,...) scores or masks) have a cell > 0 (or True)."""
+    flat = cells.reshape(len(cells), -1)
+    return int(np.count_nonzero((flat if flat.dtype == bool else flat > 0).any(axis=1)))
+
+
 def in_approach_cone(scene: SceneCloud, rep: Representation, max_angle: float) -> np.ndarray:
     """(M,) bool: the seed's approach lies within max_angle (rad) of straight down (world
     gravity when the camera pose is known) or, without a pose, of the camera's viewing ray:

@@ -17,6 +17,7 @@ from multigrasp.planning.cells import (
     explore_cells,
     in_approach_cone,
     ranked_cells,
+    seeds_with_cells,
     uncertain_types,
     valid_cells,
 )
@@ -37,10 +38,6 @@ def _valid(ctx: PlanContext) -> list[np.ndarray]:
         valid_cells(p.rep, ctx.allowed, ok, ctx.feasibility)
         for p, ok in zip(ctx.parts, cone, strict=True)
     ]
-
-
-def _seeds_with_cells(scores: np.ndarray) -> int:
-    return int((scores > 0).any(axis=tuple(range(1, scores.ndim))).sum())
 
 
 class Decide:
@@ -69,10 +66,10 @@ class Decide:
         scores = []
         for part, valid in zip(ctx.parts, _valid(ctx), strict=True):
             if len(part.rep) and floor is not None:
-                before = _seeds_with_cells(valid)
+                before = seeds_with_cells(valid)
                 valid &= floor.mask(ctx, part.rep)
                 if part is ctx.parts[0]:
-                    ctx.count("floor_removed_seeds", before - _seeds_with_cells(valid))
+                    ctx.count("floor_removed_seeds", before - seeds_with_cells(valid))
             ceiling = None
             if tau > 0:
                 aw = (
@@ -86,7 +83,7 @@ class Decide:
                 ranked_cells(part.rep, ctx.hand, valid, ctx.decision, points, ceiling, tau)
             )
         ctx.scores = scores
-        ctx.count("seeds_scored", _seeds_with_cells(scores[0]))
+        ctx.count("seeds_scored", seeds_with_cells(scores[0]))
 
 
 class Explore:
@@ -114,4 +111,4 @@ class Explore:
                 types = ctx.rng.choice(np.flatnonzero(ctx.allowed), size=M)
             scores.append(explore_cells(valid, rep.scores, types, ctx.rng))
         ctx.scores = scores
-        ctx.count("seeds_scored", _seeds_with_cells(scores[0]))
+        ctx.count("seeds_scored", seeds_with_cells(scores[0]))

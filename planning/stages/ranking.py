@@ -4,8 +4,7 @@ applied only when its option leaves it on."""
 
 from __future__ import annotations
 
-import numpy as np
-
+from multigrasp.planning.cells import seeds_with_cells
 from multigrasp.planning.context import PlanContext
 from multigrasp.planning.ranking import (
     ANTIPODAL_WEIGHT,
@@ -30,14 +29,10 @@ class Rank:
             if term.active(ctx):
                 scores = [s * term.weight(ctx, p) for s, p in zip(scores, ctx.parts, strict=True)]
         if self.cut is not None and self.cut.active(ctx):
-            before = _seeds(scores[0])
+            before = seeds_with_cells(scores[0])
             if ctx.options.fallback > 0:  # what the cut drops is the fallback stage's input
                 ctx.below_cut = [self.cut.below(ctx, s) for s in scores]
             scores = [self.cut.apply(ctx, s) for s in scores]
-            ctx.count("cut_removed_seeds", before - _seeds(scores[0]))
+            ctx.count("cut_removed_seeds", before - seeds_with_cells(scores[0]))
             ctx.count("min_score", self.cut.threshold(ctx))
         ctx.scores = scores
-
-
-def _seeds(scores: np.ndarray) -> int:
-    return int((scores > 0).any(axis=tuple(range(1, scores.ndim))).sum())
