@@ -28,6 +28,8 @@ DEPTH_TIE_BREAK = 1e-4
 
 def seeds_with_cells(cells: np.ndarray) -> int:
     """How many seeds (rows of (M,...) scores or masks) have a cell > 0 (or True)."""
+    if len(cells) == 0:
+        return 0
     flat = cells.reshape(len(cells), -1)
     return int(np.count_nonzero((flat if flat.dtype == bool else flat > 0).any(axis=1)))
 
