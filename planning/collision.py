@@ -37,6 +37,10 @@ from multigrasp.planning.preprocess import SceneCloud, inside_view
 #: Exact-check sweep step (m). Between two steps a swept capsule of radius r leaves a gap of
 #: r - sqrt(r^2 - (s/2)^2): 0.4 mm for the Inspire's 8 mm fingers.
 EXACT_STEP = 0.005
+#: Spacing (m) of the swept cover's positions that gather the voxels an exact check looks at;
+#: any spacing gives the same answer (a superset of the raw points is gathered, then tested
+#: against the cover at every EXACT_STEP), only the cost changes.
+GATHER_STEP = 0.02
 #: Side of the triangle that stands for one observed point in the fcl scene (m).
 POINT_SIZE = 2e-4
 #: How far past the image border an object the border cuts may go on (m), for
@@ -439,11 +443,14 @@ def verify_one(
     # Voxels that may hold a raw point inside the swept cover: inside the sweep's bounding
     # box, then within a voxel diagonal of some swept sphere (the coarse steps' radii grow
     # to cover the gaps between them).
-    gather = shifts[:: max(1, int(round(0.01 / EXACT_STEP)))]
+    every = max(1, int(round(GATHER_STEP / EXACT_STEP)))
+    gather = shifts[::every]
     if len(gather) and not np.allclose(gather[-1], shifts[-1]):
         gather = np.concatenate([gather, shifts[-1:]])
+    # Spheres 2h apart with radius sqrt(r^2 + h^2) cover the capsule of radius r they sweep.
+    half = 0.5 * every * EXACT_STEP
     sweep_c = (centers[k][None] + gather[:, None]).reshape(-1, 3)
-    sweep_r = (np.tile(np.sqrt(radii**2 + 0.005**2), len(gather)) + reach).astype(np.float32)
+    sweep_r = (np.tile(np.sqrt(radii**2 + half**2), len(gather)) + reach).astype(np.float32)
     voxels = _points_in_spheres(scene.tree, sweep_c, sweep_r)
     if len(voxels) == 0:
         return True
