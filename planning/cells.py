@@ -74,19 +74,20 @@ def ranked_cells(
     C = len(hand.grasp_types)
     if M == 0:
         return np.zeros((0, A, D, C), np.float32)
-    if decision is not None:
-        needed = model_rows(valid, ceiling, tau)  # (M,A): rows of cells the ranking can use
-        rows = np.flatnonzero(needed.any(axis=1))  # seeds worth a forward pass
-        score = np.zeros((M, A, D, C), np.float32)
-        if len(rows):
-            inputs = decision_input(decision, rep, hand, raw_points, rows)
-            score[rows] = decision.predict(inputs, needed=needed[rows])
-    else:
+    if decision is None:
         d_idx = np.broadcast_to(np.arange(D)[None, None, :], (M, A, D))
         score = rep.scores[..., None] * type_prior(hand, rep.widths, d_idx, D)
         # Ties (saturated scores) go to the deeper cell: more of the fingers holds the object.
         score = score * (1.0 - DEPTH_TIE_BREAK * (D - 1 - d_idx))[..., None]
-    return np.where(valid, score, 0.0).astype(np.float32)
+        return np.where(valid, score, 0.0).astype(np.float32)
+    needed = model_rows(valid, ceiling, tau)  # (M,A): rows of cells the ranking can use
+    rows = np.flatnonzero(needed.any(axis=1))  # seeds worth a forward pass
+    score = np.zeros((M, A, D, C), np.float32)  # the other rows stay 0
+    if len(rows):
+        inputs = decision_input(decision, rep, hand, raw_points, rows)
+        p = decision.predict(inputs, needed=needed[rows])
+        score[rows] = np.where(valid[rows], p, np.float32(0.0))
+    return score
 
 
 def explore_cells(valid: np.ndarray, scores: np.ndarray, types: np.ndarray, rng) -> np.ndarray:
