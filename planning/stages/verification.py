@@ -20,7 +20,7 @@ from multigrasp.planning.ranking import CONTACT_CHECK
 from multigrasp.planning.threads import background
 
 #: Survivors of the final-pose check whose corridors are checked at once.
-CHUNK = 32
+CHUNK = 16
 #: NMS radii: a grasp within both of a better accepted one is suppressed (graspnetAPI's rule).
 NMS_TRANSLATION = 0.02
 NMS_ROTATION = float(np.deg2rad(30.0))
