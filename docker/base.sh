@@ -9,6 +9,14 @@
 set -eu
 name=${1:?usage: base.sh NAME [DOCKER]}
 docker=${2:-docker}
+command -v mmdebstrap >/dev/null 2>&1 || {
+  echo "base.sh: mmdebstrap is missing (apt-get install mmdebstrap)" >&2
+  exit 1
+}
+# The root file system goes to a file first: piped into `docker import`, a failed mmdebstrap
+# (sh has no pipefail) would leave an empty image under NAME that later builds then reuse.
+tar=$(mktemp "${TMPDIR:-/tmp}/multigrasp-base.XXXXXX.tar")
+trap 'rm -f "$tar"' EXIT
 . /etc/os-release
 suite=${VERSION_CODENAME:?no VERSION_CODENAME in /etc/os-release}
 # The runtime's Debian packages: the interpreter, venv, tini (PID 1), and the shared libraries
@@ -26,11 +34,11 @@ security=${DEBIAN_SECURITY_MIRROR:-http://deb.debian.org/debian-security}
 mmdebstrap --variant=minbase --include="$pkgs" $opts \
   --customize-hook='chroot "$1" apt-get purge -y -qq --autoremove usrmerge libfile-find-rule-perl libnumber-compare-perl libtext-glob-perl perl perl-modules-5.36 libperl5.36' \
   --customize-hook='chroot "$1" sh -c "rm -rf /var/lib/apt/lists/* /var/cache/apt/*.bin /usr/share/doc/* /usr/share/man/* /usr/share/locale/*"' \
-  "$suite" - \
-  "deb $mirror $suite main" "deb $mirror $suite-updates main" "deb $security $suite-security main" \
-  | "$docker" import \
-      --change 'ENV PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin' \
-      --change 'ENV LANG=C.UTF-8' \
-      --change 'CMD ["python3"]' \
-      - "$name"
+  "$suite" "$tar" \
+  "deb $mirror $suite main" "deb $mirror $suite-updates main" "deb $security $suite-security main"
+"$docker" import \
+  --change 'ENV PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin' \
+  --change 'ENV LANG=C.UTF-8' \
+  --change 'CMD ["python3"]' \
+  "$tar" "$name"
 echo "built base image $name ($suite)"

@@ -43,3 +43,28 @@ def test_every_python_package_is_in_the_wheel():
         if not any(part.startswith(".") or part in ("tests", "bench") for part in p.parts)
     }
     assert on_disk <= listed, on_disk - listed
+
+
+def test_the_local_base_image_is_not_made_without_mmdebstrap(tmp_path):
+    """A missing mmdebstrap must stop base.sh before `docker import`: an empty image under
+    the base's name would be reused by every later build."""
+    import subprocess
+
+    calls = tmp_path / "docker-calls"
+    fake = tmp_path / "bin"
+    fake.mkdir()
+    (fake / "docker").write_text(f'#!/bin/sh\necho "$@" >> {calls}\n')
+    (fake / "docker").chmod(0o755)
+    for tool in ("sh", "grep", "mktemp", "rm", "cat"):  # what base.sh may run before the check
+        found = subprocess.run(["sh", "-c", f"command -v {tool}"], capture_output=True, text=True)
+        if found.stdout.strip():
+            (fake / tool).symlink_to(found.stdout.strip())
+    done = subprocess.run(
+        [str(fake / "sh"), str(ROOT / "docker" / "base.sh"), "test-base", str(fake / "docker")],
+        env={"PATH": str(fake)},
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode != 0
+    assert "mmdebstrap is missing" in done.stderr
+    assert not calls.exists()
