@@ -13,6 +13,44 @@ from scipy.spatial.transform import Rotation
 
 #: graspnetAPI's gripper height (m), written into the 17-column export.
 GRASPNET_HEIGHT = 0.02
+#: NMS radii: a grasp within both of a better kept one is suppressed (graspnetAPI's rule).
+NMS_TRANSLATION = 0.02
+NMS_ROTATION = float(np.deg2rad(30.0))
+
+
+def near_pairs(
+    t: np.ndarray,
+    R: np.ndarray,
+    other_t: np.ndarray,
+    other_R: np.ndarray,
+    translation: float = NMS_TRANSLATION,
+    rotation: float = NMS_ROTATION,
+) -> np.ndarray:
+    """(K,P) bool: grasp k (t (K,3) m, R (K,3,3)) lies within `translation` (m) of grasp p's
+    point (other_t (P,3)) and `rotation` (rad) of its frame (other_R (P,3,3)): NMS's rule."""
+    d = np.linalg.norm(t[:, None] - other_t[None], axis=-1)
+    # Angle between rotations from the trace of R_k^T R_p.
+    tr = np.einsum("kab,pab->kp", R, other_R)
+    ang = np.arccos(np.clip((tr - 1) / 2, -1, 1))
+    return (d < translation) & (ang < rotation)
+
+
+def greedy_keep(near: np.ndarray, limit: int | None = None) -> np.ndarray:
+    """(K,) bool: greedy NMS over rows already sorted best first, ``near`` (K,K) symmetric
+    ``near_pairs``: a row is kept unless a kept better row is near it; at most ``limit`` kept
+    (the rest then False)."""
+    keep = np.zeros(len(near), bool)
+    blocked = np.zeros(len(near), bool)
+    kept = 0
+    for i in range(len(near)):
+        if blocked[i]:
+            continue
+        keep[i] = True
+        kept += 1
+        if kept == limit:
+            break
+        blocked |= near[i]
+    return keep
 
 
 @dataclass
@@ -56,27 +94,18 @@ class GraspArray:
         """Rows by descending score (stable, so ties keep candidate order)."""
         return self.take(np.argsort(-self.score, kind="stable"))
 
-    def nms(self, translation: float = 0.02, rotation: float = np.deg2rad(30.0)) -> GraspArray:
+    def nms(
+        self, translation: float = NMS_TRANSLATION, rotation: float = NMS_ROTATION
+    ) -> GraspArray:
         """Greedy non-maximum suppression on already sorted rows.
 
         A grasp is dropped when a better kept one lies within `translation` (m) of its grasp
         point and `rotation` (rad) of its frame, the same rule graspnetAPI applies.
         """
-        K = len(self)
-        if K <= 1:
+        if len(self) <= 1:
             return self
-        d = np.linalg.norm(self.translation[:, None] - self.translation[None], axis=-1)
-        # Angle between rotations from the trace of R_i^T R_j.
-        tr = np.einsum("iab,jab->ij", self.rotation, self.rotation)
-        ang = np.arccos(np.clip((tr - 1) / 2, -1, 1))
-        close = (d < translation) & (ang < rotation)
-        keep = np.ones(K, bool)
-        for i in range(K):
-            if keep[i]:
-                close_i = close[i]
-                close_i[: i + 1] = False
-                keep &= ~close_i
-        return self.take(keep)
+        t, R = self.translation, self.rotation
+        return self.take(greedy_keep(near_pairs(t, R, t, R, translation, rotation)))
 
     def to_graspnet_array(self) -> np.ndarray:
         """(K,17) graspnetAPI GraspGroup rows: score, width, height, depth, R (9, row-major),

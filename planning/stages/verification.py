@@ -15,15 +15,12 @@ import numpy as np
 
 from multigrasp.planning import collision
 from multigrasp.planning.context import PlanContext
-from multigrasp.planning.grasps import GraspArray
+from multigrasp.planning.grasps import GraspArray, greedy_keep, near_pairs
 from multigrasp.planning.ranking import CONTACT_CHECK
 from multigrasp.planning.threads import background
 
 #: Survivors of the final-pose check whose corridors are checked at once.
 CHUNK = 16
-#: NMS radii: a grasp within both of a better accepted one is suppressed (graspnetAPI's rule).
-NMS_TRANSLATION = 0.02
-NMS_ROTATION = float(np.deg2rad(30.0))
 
 
 class Verify:
@@ -103,34 +100,7 @@ def _tentative(free: GraspArray, candidates: np.ndarray) -> np.ndarray:
     that may still be decided before a later acceptance could suppress them."""
     head = candidates[: 4 * CHUNK]
     t, R = free.translation[head], free.rotation[head]
-    near = suppressed_pairs(t, R, t, R)  # (W,W): row k within the radii of column p
-    picked: list[int] = []
-    blocked = np.zeros(len(head), bool)
-    for k in range(len(head)):
-        if blocked[k]:
-            continue
-        picked.append(k)
-        if len(picked) == CHUNK:
-            break
-        blocked |= near[:, k]
-    return head[np.asarray(picked, np.int64)]
-
-
-def suppressed_pairs(
-    t: np.ndarray,
-    R: np.ndarray,
-    kept_t: np.ndarray,
-    kept_R: np.ndarray,
-    translation: float = NMS_TRANSLATION,
-    rotation: float = NMS_ROTATION,
-) -> np.ndarray:
-    """(K,P) bool: grasp k at t[k] (K,3), R[k] (K,3,3) lies within `translation` (m) and
-    `rotation` (rad) of kept grasp p (kept_t (P,3), kept_R (P,3,3)), the rule of
-    GraspArray.nms."""
-    d = np.linalg.norm(t[:, None] - kept_t[None], axis=2)
-    tr = np.einsum("pab,kab->kp", kept_R, R)
-    ang = np.arccos(np.clip((tr - 1) / 2, -1, 1))
-    return (d < translation) & (ang < rotation)
+    return head[greedy_keep(near_pairs(t, R, t, R), limit=CHUNK)]
 
 
 def suppressed_by(t: np.ndarray, R: np.ndarray, kept_t, kept_R) -> np.ndarray:
@@ -139,4 +109,4 @@ def suppressed_by(t: np.ndarray, R: np.ndarray, kept_t, kept_R) -> np.ndarray:
     kept_t, kept_R = np.asarray(kept_t).reshape(-1, 3), np.asarray(kept_R).reshape(-1, 3, 3)
     if len(kept_t) == 0 or len(t) == 0:
         return np.zeros(len(t), bool)
-    return suppressed_pairs(t, R, kept_t, kept_R).any(axis=1)
+    return near_pairs(t, R, kept_t, kept_R).any(axis=1)
