@@ -794,6 +794,12 @@ class Hand:
             s[m] = np.interp(aperture[m], self._tab_ap[t, lo:], self._tab_s[lo:])
         return s
 
+    def preshapes(self) -> np.ndarray:
+        """(P, J) float32: every pre-shape ``grasp_configuration`` can return (the rows of the
+        per-type width table, each once), the postures a plan's hands are posed at."""
+        q = self._tab_q.reshape(-1, self._tab_q.shape[-1]).astype(np.float32)
+        return np.unique(q[np.isfinite(q).all(axis=1)], axis=0)
+
     def grasp_configuration(
         self, type_idx: np.ndarray, width: np.ndarray, depth: np.ndarray
     ) -> GraspConfiguration:

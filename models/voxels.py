@@ -168,3 +168,23 @@ def group_by_voxel(voxel_of: np.ndarray, n_voxels: int) -> tuple[np.ndarray, np.
         (V+1,) int64: voxel v's points are ``order[starts[v]:starts[v+1]]``.
     """
     return _group(np.ascontiguousarray(voxel_of, np.int64), int(n_voxels))
+
+
+@kernel()
+def _members(order, starts, voxels):  # pragma: no cover - compiled
+    total = 0
+    for v in voxels:
+        total += starts[v + 1] - starts[v]
+    out = np.empty(total, np.int64)
+    n = 0
+    for v in voxels:
+        for k in range(starts[v], starts[v + 1]):
+            out[n] = order[k]
+            n += 1
+    return out
+
+
+def voxel_members(order: np.ndarray, starts: np.ndarray, voxels: np.ndarray) -> np.ndarray:
+    """(R',) int64: the points of ``voxels`` (V',) int64 (each once), voxel by voxel in the
+    given order, from the grouping ``group_by_voxel`` returns (order, starts)."""
+    return _members(order, starts, np.ascontiguousarray(voxels, np.int64))

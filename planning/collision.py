@@ -33,14 +33,11 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from multigrasp.planning.preprocess import SceneCloud, inside_view
+from multigrasp.planning.sweep import points_in_sweep, sweeps_hit
 
 #: Exact-check sweep step (m). Between two steps a swept capsule of radius r leaves a gap of
 #: r - sqrt(r^2 - (s/2)^2): 0.4 mm for the Inspire's 8 mm fingers.
 EXACT_STEP = 0.005
-#: Spacing (m) of the swept cover's positions that gather the voxels an exact check looks at;
-#: any spacing gives the same answer (a superset of the raw points is gathered, then tested
-#: against the cover at every EXACT_STEP), only the cost changes.
-GATHER_STEP = 0.02
 #: Side of the triangle that stands for one observed point in the fcl scene (m).
 POINT_SIZE = 2e-4
 #: How far past the image border an object the border cuts may go on (m), for
@@ -212,32 +209,46 @@ def _per_posture(fn, q: np.ndarray, posed: tuple[int, ...]):
     per posture at all (``POSTURE_CACHE`` per hand).
 
     Pre-shapes come from the hand's 1 mm width table, so K candidates share far fewer
-    postures, and forward kinematics is the costliest part of posing hands. ``fn`` is a bound
-    posing method of a Hand (``sphere_cover``, ``primitives``); the outputs listed in
-    `posed` have a leading K axis and are expanded back, the others (radii, half extents)
-    are per-primitive constants. A posture's rows do not depend on the others posed with it,
-    so cached and fresh results are the same numbers.
+    postures, and forward kinematics is the costliest part of posing hands: the first use of
+    a hand poses every pre-shape of its table at once (``Hand.preshapes``, one pass), so a
+    plan's postures are found, not computed. ``fn`` is a bound posing method of a Hand
+    (``sphere_cover``, ``primitives``); the outputs listed in `posed` have a leading K axis
+    and are expanded back, the others (radii, half extents) are per-primitive constants. A
+    posture's rows do not depend on the others posed with it, so cached and fresh results are
+    the same numbers.
     """
     if len(q) == 0:
         return fn(q)
     uq, inverse = np.unique(q, axis=0, return_inverse=True)
     inverse = inverse.reshape(-1)
     with _posed_lock:
-        cache = _posed.setdefault(fn.__self__, {}).setdefault(fn.__name__, {})
+        per_hand = _posed.setdefault(fn.__self__, {})
+        if fn.__name__ not in per_hand:
+            table = fn.__self__.preshapes()
+            per_hand[fn.__name__] = _rows_by_posture(table, fn(table), posed)
+        cache = per_hand[fn.__name__]
     keys = [row.tobytes() for row in uq]
     rows = [cache.get(k) for k in keys]
     missing = [i for i, r in enumerate(rows) if r is None]
     if missing:
-        out = fn(uq[missing])
+        fresh = _rows_by_posture(uq[missing], fn(uq[missing]), posed)
         if len(cache) + len(missing) > POSTURE_CACHE:
             cache.clear()
-        for n, i in enumerate(missing):
-            rows[i] = tuple(o[n].copy() if k in posed else o for k, o in enumerate(out))
-            cache[keys[i]] = rows[i]
+        cache.update(fresh)
+        rows = [fresh.get(k, r) for k, r in zip(keys, rows, strict=True)]
     return tuple(
         np.stack([r[k] for r in rows])[inverse] if k in posed else rows[0][k]
         for k in range(len(rows[0]))
     )
+
+
+def _rows_by_posture(q: np.ndarray, out: tuple, posed: tuple[int, ...]) -> dict:
+    """{posture bytes: its outputs}: row n of each output listed in `posed` (copied, so a
+    row keeps no batch alive), the others as they are."""
+    return {
+        row.tobytes(): tuple(o[n].copy() if k in posed else o for k, o in enumerate(out))
+        for n, row in enumerate(q)
+    }
 
 
 def posed_spheres(hand, q: np.ndarray, wrist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -294,13 +305,23 @@ def corridor_hits(
 
 
 def _corridor(cs, centers, radii, approach, approach_distance: float, step: float) -> np.ndarray:
-    """(K,) bool for posed covers centers (K,S,3) swept back along approach (K,3)."""
+    """(K,) bool for posed covers centers (K,S,3) swept back along approach (K,3): a sphere
+    at some step dips under the plane's keep-out height or holds an obstacle point (one
+    compiled pass per cover, ``sweep.sweeps_hit``: the corridor's steps lie on one line)."""
     n_steps = int(np.ceil(approach_distance / step))
     offsets = np.arange(1, n_steps + 1, dtype=np.float32) * np.float32(approach_distance / n_steps)
-    swept = centers[:, None] - offsets[None, :, None, None] * approach[:, None, None, :]
+    shifts = -offsets[None, :, None] * approach[:, None, :]  # (K,T,3)
     swept_r = np.sqrt(radii**2 + (step / 2) ** 2).astype(np.float32)
-    S = len(radii)
-    return sets_collide(cs, swept.reshape(-1, S, 3), swept_r).reshape(len(centers), -1).any(1)
+    hit = np.zeros(len(centers), bool)
+    if cs.plane is not None:
+        # heights of every swept sphere: the first step's plus the shift's, as spheres_collide
+        swept = centers[:, None] + shifts[:, :, None]  # (K,T,S,3)
+        h = swept @ cs.plane[:3].astype(np.float32) + np.float32(cs.plane[3])
+        hit = (h < swept_r + cs.plane_clearance).any(axis=(1, 2))
+    if cs.tree is not None and not hit.all():
+        alive = np.flatnonzero(~hit)
+        hit[alive] = sweeps_hit(cs.points, centers[alive], swept_r, shifts[alive])
+    return hit
 
 
 # ---------------------------------------------------------------------------------------------
@@ -379,21 +400,6 @@ def _plane_clear(prim: dict[str, np.ndarray], k: int, plane, clearance: float, s
     return bool(low + float(np.min(shifts @ n)) + d >= clearance)
 
 
-def _points_in_spheres(tree: cKDTree, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """Indices (into the tree's points) of the points inside at least one sphere.
-
-    Counting first (no Python lists) settles the common case, no point at all; only the
-    spheres that hold a point are then asked which.
-    """
-    # One worker: these queries are small, and a thread pool per call costs more than it saves.
-    counts = tree.query_ball_point(centers, radii, return_length=True)
-    hot = np.flatnonzero(counts)
-    if len(hot) == 0:
-        return np.zeros(0, np.int64)
-    lists = tree.query_ball_point(centers[hot], radii[hot], return_sorted=False)
-    return np.unique(np.concatenate([np.asarray(v, np.int64) for v in lists]))
-
-
 @dataclass
 class PosedHands:
     """K posed hands at once (one forward-kinematics pass): primitives and sphere covers."""
@@ -434,42 +440,14 @@ def verify_one(
     prim, centers, radii = posed.prim, posed.centers, posed.radii
     n_steps = int(np.ceil(approach_distance / EXACT_STEP)) if approach_distance > 0 else 0
     offsets = np.linspace(0.0, approach_distance, n_steps + 1)
-    scene = cs.scene
-    # A raw point lies within one voxel diagonal of its voxel's centroid.
-    reach = float(np.sqrt(3) * scene.voxel_size)
     shifts = -offsets[:, None] * approach[None]
     if cs.plane is not None and not _plane_clear(prim, k, cs.plane, cs.plane_clearance, shifts):
         return False
-    # Voxels that may hold a raw point inside the swept cover: inside the sweep's bounding
-    # box, then within a voxel diagonal of some swept sphere (the coarse steps' radii grow
-    # to cover the gaps between them).
-    every = max(1, int(round(GATHER_STEP / EXACT_STEP)))
-    gather = shifts[::every]
-    if len(gather) and not np.allclose(gather[-1], shifts[-1]):
-        gather = np.concatenate([gather, shifts[-1:]])
-    # Spheres 2h apart with radius sqrt(r^2 + h^2) cover the capsule of radius r they sweep.
-    half = 0.5 * every * EXACT_STEP
-    sweep_c = (centers[k][None] + gather[:, None]).reshape(-1, 3)
-    sweep_r = (np.tile(np.sqrt(radii**2 + half**2), len(gather)) + reach).astype(np.float32)
-    voxels = _points_in_spheres(scene.tree, sweep_c, sweep_r)
-    if len(voxels) == 0:
-        return True
-    pts = scene.raw_points_in_voxels(voxels)
-    if cs.plane is not None:
-        # Points below the clearance height cannot touch a hand that passed the plane test;
-        # they are the table's own noise.
-        h = pts @ cs.plane[:3].astype(np.float32) + np.float32(cs.plane[3])
-        pts = pts[h > cs.plane_clearance]
-    if len(pts) == 0:
-        return True
-    inside = _points_in_spheres(
-        cKDTree(pts),
-        (centers[k][None] + shifts[:, None]).reshape(-1, 3),
-        np.tile(radii, len(shifts)),
-    )
+    # The raw points inside the cover at some step; none: none inside the hand either.
+    inside = points_in_sweep(cs.scene, centers[k], radii, shifts, cs.plane, cs.plane_clearance)
     if len(inside) == 0:
-        return True  # no point inside the cover at any step, so none inside the hand
-    pts = pts[inside]
+        return True
+    pts = cs.scene.raw_points[inside]
     # The sweep is a pure translation, so move the points instead of the hand: one BVH,
     # one fcl object per step sharing it.
     bvh = _points_bvh(pts)

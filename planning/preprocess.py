@@ -23,7 +23,7 @@ from multigrasp.errors import (
     InvalidParameterError,
 )
 from multigrasp.models.compiled import kernel
-from multigrasp.models.voxels import group_by_voxel, voxel_centroids
+from multigrasp.models.voxels import group_by_voxel, voxel_centroids, voxel_members
 from multigrasp.planning.threads import background
 
 #: Fewer points than this cannot hold a graspable object plus its support.
@@ -86,17 +86,10 @@ class SceneCloud:
 
     def raw_indices_in_voxels(self, voxel_index: np.ndarray) -> np.ndarray:
         """(R',) int64 indices into ``raw_points`` of the raw points of the given voxels."""
-        voxel_index = np.unique(np.asarray(voxel_index, np.int64))
-        if len(voxel_index) == 0:
-            return np.zeros(0, np.int64)
-        order, starts = self._raw_order()
-        lo, hi = starts[voxel_index], starts[voxel_index + 1]
-        counts = hi - lo
-        # Concatenate the ranges [lo, hi) without a Python loop.
-        offsets = np.repeat(lo - np.concatenate([[0], np.cumsum(counts)[:-1]]), counts)
-        return order[np.arange(counts.sum()) + offsets]
+        order, starts = self.raw_order()
+        return voxel_members(order, starts, np.unique(np.asarray(voxel_index, np.int64)))
 
-    def _raw_order(self) -> tuple[np.ndarray, np.ndarray]:
+    def raw_order(self) -> tuple[np.ndarray, np.ndarray]:
         """Raw points grouped by voxel (order and offsets), built on first use."""
         if self._csr is None:
             self._csr = group_by_voxel(self.raw_voxel, len(self.points))

@@ -32,7 +32,7 @@ from multigrasp.models.representation.analytic import (
     OUTLINE_HALF_WINDOW,
     RUNS_ON,
     RUNS_ON_TOLERANCE,
-    contact_friction,
+    contact_friction_at,
     friction_score,
 )
 from multigrasp.models.representation.base import Representation
@@ -317,10 +317,11 @@ def contacts_hold(rep, scene: SceneCloud, grasps: GraspArray, j: int, floor: flo
     )
     voxels = np.asarray(scene.tree.query_ball_point(t, reach + scene.voxel_size), np.int64)
     voxels = voxels[~scene.on_plane[voxels]]  # the support is not a contact
-    raw = scene.raw_indices_in_voxels(voxels)
-    mu = contact_friction(
-        scene.raw_points[raw],
-        scene.normals[scene.raw_voxel[raw]],
+    mu = contact_friction_at(
+        scene.raw_points,
+        scene.normals,
+        scene.raw_voxel,
+        scene.raw_indices_in_voxels(voxels),
         t,
         R,
         depth,

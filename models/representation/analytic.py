@@ -72,7 +72,7 @@ from multigrasp.errors import InvalidCloudError
 from multigrasp.models.voxels import first_per_voxel
 
 from .base import DEPTHS, Representation, grasp_angles, view_axes
-from .kernels import contact_keys, contact_scores
+from .kernels import contact_friction_rows, contact_keys, contact_scores
 
 _MIN_BLOCK = 32  # seeds per thread task at least: smaller tasks cost more than they share
 _NORMAL_VIEW_BONUS = 0.05  # score margin a tilted view needs to replace the inward normal
@@ -90,6 +90,11 @@ OUTLINE_MIN_BINS = 4
 RUNS_ON = (0.003, 0.010)
 RUNS_ON_TOLERANCE = (0.0025, 0.008)
 RUNS_ON_POINTS = 3
+#: the contact check's constants, in the order ``kernels.contact_friction_rows`` reads them
+_CONTACT_PARAMS = np.array(
+    [*RUNS_ON, *RUNS_ON_TOLERANCE, RUNS_ON_POINTS, OUTLINE_HALF_WINDOW, OUTLINE_BIN,
+     OUTLINE_MIN_BINS], np.float64,
+)  # fmt: skip
 
 
 def friction_score(mu: np.ndarray | float) -> np.ndarray:
@@ -125,43 +130,41 @@ def contact_friction(
         ``OUTLINE_HALF_WINDOW`` of it; NaN where the outline has fewer than
         ``OUTLINE_MIN_BINS`` bands.
     """
-    rot = np.asarray(rotation, np.float64)
-    loc = (np.asarray(points, np.float64) - np.asarray(center, np.float64)) @ rot
-    nrm = np.asarray(normals, np.float64) @ rot
-    x, y_cl, z = loc[:, 0], loc[:, 1], loc[:, 2]
-    slab = (x >= x_min) & (x <= depth)
-    mu = np.full(2, np.nan)
-    for i, side in enumerate((1.0, -1.0)):
-        y = side * y_cl
-        band = np.flatnonzero(slab & (np.abs(z) <= half_height))
-        if len(band) == 0:
-            continue
-        c = band[np.argmax(y[band])]
-        past = y - y[c]
-        runs_on = (
-            (past > RUNS_ON[0])
-            & (past <= RUNS_ON[1])
-            & (np.abs(z - z[c]) <= RUNS_ON_TOLERANCE[0])
-            & (np.abs(x - x[c]) <= RUNS_ON_TOLERANCE[1])
-            & ~slab
-        )
-        if runs_on.sum() >= RUNS_ON_POINTS:
-            cos = side * nrm[c, 1]
-            mu[i] = np.sqrt(max(1.0 - cos**2, 0.0)) / cos if cos > 1e-3 else 1e3
-            continue
-        near = slab & (np.abs(z - z[c]) <= OUTLINE_HALF_WINDOW)
-        yn, zn = y[near], z[near]
-        bins = np.floor((zn - z[c]) / OUTLINE_BIN).astype(np.int64)
-        order = np.lexsort((-yn, bins))  # per band, the farthest point first
-        sorted_bins = bins[order]
-        first = np.concatenate([[True], sorted_bins[1:] != sorted_bins[:-1]])
-        if first.sum() >= OUTLINE_MIN_BINS:
-            # least-squares slope of the outline (what np.polyfit(z, y, 1) fits, in closed
-            # form: the points lie in at least OUTLINE_MIN_BINS bands of z, so var(z) > 0)
-            zo, yo = zn[order][first], yn[order][first]
-            dz = zo - zo.mean()
-            mu[i] = abs(float(dz @ (yo - yo.mean())) / float(dz @ dz))
-    return mu
+    points = np.ascontiguousarray(points, np.float64).reshape(-1, 3)
+    normals = np.ascontiguousarray(normals, np.float64).reshape(-1, 3)
+    every = np.arange(len(points), dtype=np.int64)
+    return contact_friction_at(
+        points, normals, every, every, center, rotation, depth, x_min, half_height
+    )
+
+
+def contact_friction_at(
+    points: np.ndarray,
+    normals: np.ndarray,
+    normal_of: np.ndarray,
+    rows: np.ndarray,
+    center: np.ndarray,
+    rotation: np.ndarray,
+    depth: float,
+    x_min: float,
+    half_height: float,
+) -> np.ndarray:
+    """:func:`contact_friction` on ``points[rows]`` (points (R,3) float32 or float64) with
+    the normals ``normals[normal_of[rows]]`` (normals (N,3), normal_of (R,) int64): a scene's
+    raw points and their voxels' normals, without gathering them (one compiled pass, no GIL
+    held)."""
+    return contact_friction_rows(
+        np.ascontiguousarray(points),
+        np.ascontiguousarray(normals),
+        np.ascontiguousarray(normal_of, np.int64),
+        np.ascontiguousarray(rows, np.int64),
+        np.ascontiguousarray(center, np.float64).reshape(3),
+        np.ascontiguousarray(rotation, np.float64).reshape(3, 3),
+        float(depth),
+        float(x_min),
+        float(half_height),
+        _CONTACT_PARAMS,
+    )
 
 
 def perturbed_views(normals: np.ndarray, num_views: int, tilt: float) -> np.ndarray:

@@ -232,3 +232,91 @@ def contact_scores(
                         mu_cell = max(mu_cell, mu)
                     score = np.float32(1.1) - max(mu_cell, np.float32(0.1))
                     scores[c, v, a, d] = min(max(score, zero), one)
+
+
+@kernel()
+def contact_friction_rows(
+    points, normals, normal_of, rows, center, rotation, depth, x_min, half_height, params
+):  # pragma: no cover - compiled; tested through analytic.contact_friction
+    """(2,) float64 μ at the +y and -y contact of one parallel grasp on the raw points
+    ``points[rows]`` with normals ``normals[normal_of[rows]]`` (``analytic.contact_friction``,
+    which documents the rule; this is its single pass, no temporaries of the point set).
+    params: (RUNS_ON lo, hi, RUNS_ON_TOLERANCE z, x, RUNS_ON_POINTS, OUTLINE_HALF_WINDOW,
+    OUTLINE_BIN, OUTLINE_MIN_BINS)."""
+    runs_lo, runs_hi, tol_z, tol_x = params[0], params[1], params[2], params[3]
+    runs_points, window, bin_w, min_bins = params[4], params[5], params[6], params[7]
+    n = len(rows)
+    x = np.empty(n)
+    y = np.empty(n)
+    z = np.empty(n)
+    ny = np.empty(n)
+    for j in range(n):
+        i = rows[j]
+        d0 = np.float64(points[i, 0]) - center[0]
+        d1 = np.float64(points[i, 1]) - center[1]
+        d2 = np.float64(points[i, 2]) - center[2]
+        x[j] = d0 * rotation[0, 0] + d1 * rotation[1, 0] + d2 * rotation[2, 0]
+        y[j] = d0 * rotation[0, 1] + d1 * rotation[1, 1] + d2 * rotation[2, 1]
+        z[j] = d0 * rotation[0, 2] + d1 * rotation[1, 2] + d2 * rotation[2, 2]
+        k = normal_of[i]
+        ny[j] = (
+            np.float64(normals[k, 0]) * rotation[0, 1]
+            + np.float64(normals[k, 1]) * rotation[1, 1]
+            + np.float64(normals[k, 2]) * rotation[2, 1]
+        )
+    mu = np.full(2, np.nan)
+    n_bins = int(np.floor(window / bin_w)) * 2 + 3
+    lowest = -(n_bins // 2)
+    for s in range(2):
+        side = 1.0 if s == 0 else -1.0
+        c = -1  # the contact: the farthest slab point along the closing side (first such)
+        for j in range(n):
+            if x[j] >= x_min and x[j] <= depth and abs(z[j]) <= half_height:
+                if c < 0 or side * y[j] > side * y[c]:
+                    c = j
+        if c < 0:
+            continue
+        yc, zc, xc = side * y[c], z[c], x[c]
+        count = 0
+        for j in range(n):
+            past = side * y[j] - yc
+            in_slab = x[j] >= x_min and x[j] <= depth
+            if (
+                past > runs_lo
+                and past <= runs_hi
+                and abs(z[j] - zc) <= tol_z
+                and abs(x[j] - xc) <= tol_x
+                and not in_slab
+            ):
+                count += 1
+        if count >= runs_points:
+            cos = side * ny[c]
+            mu[s] = np.sqrt(max(1.0 - cos * cos, 0.0)) / cos if cos > 1e-3 else 1e3
+            continue
+        # the outline: per band of z, the slab point farthest along the side (the first one)
+        best = np.full(n_bins, -1)
+        for j in range(n):
+            if x[j] >= x_min and x[j] <= depth and abs(z[j] - zc) <= window:
+                b = int(np.floor((z[j] - zc) / bin_w)) - lowest
+                if best[b] < 0 or side * y[j] > side * y[best[b]]:
+                    best[b] = j
+        m = 0
+        z_sum = 0.0
+        y_sum = 0.0
+        for b in range(n_bins):
+            if best[b] >= 0:
+                m += 1
+                z_sum += z[best[b]]
+                y_sum += side * y[best[b]]
+        if m < min_bins:
+            continue
+        z_mean, y_mean = z_sum / m, y_sum / m
+        num = 0.0
+        den = 0.0
+        for b in range(n_bins):
+            if best[b] >= 0:
+                dz = z[best[b]] - z_mean
+                num += dz * (side * y[best[b]] - y_mean)
+                den += dz * dz
+        mu[s] = abs(num / den)
+    return mu
