@@ -7,9 +7,10 @@ Two stages (docs/design.md §8):
    ``Hand.sphere_cover``). The corridor from pre-grasp to grasp is the same cover translated
    back along the approach in steps, with radii grown so consecutive spheres overlap into the
    swept capsule. Spheres are tested against the support plane analytically and against the
-   scene's voxel points by KD-tree queries, two levels deep: bounding spheres of runs of
-   GROUP_SIZE spheres first, then only the members of runs that touch something. The final
-   pose is tested for all candidates; the corridor only for the survivors.
+   scene's voxel points by a compiled pass per hand (``sweep.sweeps_hit``): runs of four
+   spheres are bounded, and a run looks only at the points in its bounding box (the points
+   are sorted along x once per scene), stopping at the first point inside. The final pose is
+   tested for all candidates; the corridor only for the survivors.
 2. **Exact check** (python-fcl) for the grasps about to be returned: the hand's capsules and
    boxes, swept in steps no longer than ``EXACT_STEP``, against every *raw* observed point near
    the hand (not the voxel centroids), plus the plane analytically. A grasp that fails here is
@@ -33,7 +34,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from multigrasp.planning.preprocess import SceneCloud, inside_view
-from multigrasp.planning.sweep import points_in_sweep, sweeps_hit
+from multigrasp.planning.sweep import by_x, points_in_sweep, sweeps_hit
+from multigrasp.planning.threads import background
 
 #: Exact-check sweep step (m). Between two steps a swept capsule of radius r leaves a gap of
 #: r - sqrt(r^2 - (s/2)^2): 0.4 mm for the Inspire's 8 mm fingers.
@@ -46,15 +48,8 @@ VIEW_EDGE_REACH = 0.05
 #: Observed points within this lateral distance of the view border (m) are where it cuts an
 #: object: two 5 mm voxels.
 VIEW_EDGE_BAND = 0.01
-#: Spheres per bounding group in the two-level batched test.
-GROUP_SIZE = 4
-#: Sphere sets tested in full first, to learn which groups collide most often.
-PILOT = 32
-#: Rounds of groups, most often colliding first, each over the sets still free.
-ROUNDS = 4
-#: Sphere queries in one call above which the KD-tree search uses both cores.
-PARALLEL_QUERIES = 20000
-
+#: Covers from which ``covers_collide`` splits its point test over two threads.
+SPLIT_COVERS = 64
 
 @dataclass
 class CollisionScene:
@@ -66,6 +61,7 @@ class CollisionScene:
     plane_clearance: float  # the hand must stay this far above the plane (m)
     scene: SceneCloud
     view_edge: cKDTree | None = None  # over obstacle points on the view border; None: none
+    by_x: tuple[np.ndarray, np.ndarray] | None = None  # `points` as ``sweep.by_x`` sorts them
 
 
 def build_collision_scene(scene: SceneCloud, plane_clearance: float = 0.004) -> CollisionScene:
@@ -79,7 +75,7 @@ def build_collision_scene(scene: SceneCloud, plane_clearance: float = 0.004) -> 
     if scene.view is not None and len(pts):
         cut = pts[inside_view(scene.view, pts) < VIEW_EDGE_BAND]
         edge = cKDTree(cut) if len(cut) else None
-    return CollisionScene(pts, tree, scene.plane, plane_clearance, scene, edge)
+    return CollisionScene(pts, tree, scene.plane, plane_clearance, scene, edge, by_x(pts))
 
 
 def unseen_fingers(
@@ -111,90 +107,38 @@ def moving_spheres(hand) -> np.ndarray:
     return np.linalg.norm(c_open[0] - c_closed[0], axis=1) > 1e-6
 
 
-def spheres_collide(cs: CollisionScene, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """(Q,) bool: sphere q dips under the plane's keep-out height or contains an obstacle point.
+def covers_collide(
+    cs: CollisionScene, centers: np.ndarray, radii: np.ndarray, shifts: np.ndarray | None = None
+) -> np.ndarray:
+    """(K,) bool for K sphere covers centers (K,S,3) with radii (S,), at every step shifts
+    (K,T,3) (None: where they are): a sphere dips under the plane's keep-out height or holds
+    an obstacle point (closer than its radius).
 
-    centers: (Q,3) m, radii: (Q,) m.
+    The plane analytically for every sphere at once; the points by one compiled pass per
+    cover (``sweep.sweeps_hit``) that looks, per run of four spheres, only at the points in
+    the run's bounding box and stops at the first one inside.
     """
     hit = np.zeros(len(centers), bool)
     if len(centers) == 0:
         return hit
     if cs.plane is not None:
-        h = centers @ cs.plane[:3].astype(np.float32) + np.float32(cs.plane[3])
-        hit |= h < radii + cs.plane_clearance
-    if cs.tree is None:
+        steps = centers[:, None] if shifts is None else centers[:, None] + shifts[:, :, None]
+        h = steps @ cs.plane[:3].astype(np.float32) + np.float32(cs.plane[3])  # (K,T,S)
+        hit = (h < radii + cs.plane_clearance).any(axis=(1, 2))
+    if cs.by_x is None or not len(cs.points) or hit.all():
         return hit
-    q = np.flatnonzero(~hit)
-    if len(q):
-        # Threads pay off only on big batches; the rounds also send small ones.
-        workers = 2 if len(q) > PARALLEL_QUERIES else 1
-        d, _ = cs.tree.query(
-            centers[q], k=1, distance_upper_bound=float(radii[q].max()), workers=workers
-        )
-        hit[q] = d < radii[q]
+    alive = np.flatnonzero(~hit)
+    # every other cover on a background thread (the kernel holds no GIL): the two halves
+    # have the same mix of early exits, so they finish together
+    halves = [alive[::2], alive[1::2]] if len(alive) >= SPLIT_COVERS else [alive]
+    pending = [
+        background(sweeps_hit, cs.by_x, centers[h], radii, None if shifts is None else shifts[h])
+        for h in halves[1:]
+    ]
+    for h, part in zip(halves, [None, *pending], strict=True):
+        steps = None if shifts is None else shifts[h]
+        hit[h] = sweeps_hit(cs.by_x, centers[h], radii, steps) if part is None else part.result()
     return hit
-
-
-def _groups(centers: np.ndarray, radii: np.ndarray, size: int):
-    """Bounding spheres of consecutive runs of `size` spheres (the cover is built primitive by
-    primitive, so a run is compact). centers (...,S,3), radii (S,) → (...,G,3), (...,G)."""
-    S = len(radii)
-    G = -(-S // size)
-    pad = G * size - S
-    c = np.concatenate([centers, np.repeat(centers[..., -1:, :], pad, axis=-2)], axis=-2)
-    r = np.concatenate([radii, np.repeat(radii[-1:], pad)])
-    c = c.reshape(c.shape[:-2] + (G, size, 3))
-    mid = c.mean(axis=-2)
-    reach = np.linalg.norm(c - mid[..., None, :], axis=-1) + r.reshape(G, size)
-    return mid.astype(np.float32), reach.max(axis=-1).astype(np.float32)
-
-
-def sets_collide(cs: CollisionScene, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """(B,) bool for B sphere sets (B,S,3) with radii (S,): any sphere of the set collides.
-
-    Two levels (bounding spheres of runs of GROUP_SIZE spheres, then the members of runs that
-    touch something), and in rounds: the runs that collide most often in a pilot of the first
-    PILOT sets are tested first, and later rounds only test the sets still free. Exact either
-    way; most candidates collide, and usually in the same few places (the fingers nearest the
-    object), so this skips most queries.
-    """
-    B, S = centers.shape[:2]
-    gc, gr = _groups(centers, radii, GROUP_SIZE)
-    G = gc.shape[1]
-    out = np.zeros(B, bool)
-    if B == 0:
-        return out
-    pilot = min(B, PILOT)
-    pb, pg = np.nonzero(np.ones((pilot, G), bool))
-    phit = _runs_collide(cs, centers, radii, gc, gr, pb, pg).reshape(pilot, G)
-    out[:pilot] = phit.any(axis=1)
-    order = np.argsort(-phit.sum(axis=0), kind="stable")
-    alive = np.arange(pilot, B)
-    for runs in np.array_split(order, ROUNDS):
-        if len(alive) == 0 or len(runs) == 0:
-            break
-        bb = np.repeat(alive, len(runs))
-        gg = np.tile(runs, len(alive))
-        hit = _runs_collide(cs, centers, radii, gc, gr, bb, gg)
-        out[np.unique(bb[hit])] = True
-        alive = alive[~out[alive]]
-    return out
-
-
-def _runs_collide(cs, centers, radii, gc, gr, b: np.ndarray, g: np.ndarray) -> np.ndarray:
-    """(P,) bool: run g[p] of sphere set b[p] collides (bounding sphere, then members)."""
-    S = len(radii)
-    out = np.zeros(len(b), bool)
-    near = np.flatnonzero(spheres_collide(cs, gc[b, g], gr[b, g]))
-    if len(near) == 0:
-        return out
-    members = g[near, None] * GROUP_SIZE + np.arange(GROUP_SIZE)[None]
-    valid = members < S
-    pair = np.broadcast_to(near[:, None], members.shape)[valid]
-    mm = members[valid]
-    hit = spheres_collide(cs, centers[b[pair], mm], radii[mm])
-    out[pair[hit]] = True
-    return out
 
 
 #: Posed geometry kept per hand and posing function (postures; ~2 KB each): the pre-shapes
@@ -281,7 +225,7 @@ def hands_collide(
     if K == 0:
         return np.zeros(0, bool)
     centers, radii = posed_spheres(hand, q, wrist)
-    hit = sets_collide(cs, centers, radii)
+    hit = covers_collide(cs, centers, radii)
     alive = np.flatnonzero(~hit)
     if approach_distance > 0 and len(alive):
         hit[alive] = _corridor(cs, centers[alive], radii, approach[alive], approach_distance, step)
@@ -305,23 +249,12 @@ def corridor_hits(
 
 
 def _corridor(cs, centers, radii, approach, approach_distance: float, step: float) -> np.ndarray:
-    """(K,) bool for posed covers centers (K,S,3) swept back along approach (K,3): a sphere
-    at some step dips under the plane's keep-out height or holds an obstacle point (one
-    compiled pass per cover, ``sweep.sweeps_hit``: the corridor's steps lie on one line)."""
+    """(K,) bool for posed covers centers (K,S,3) swept back along approach (K,3)."""
     n_steps = int(np.ceil(approach_distance / step))
     offsets = np.arange(1, n_steps + 1, dtype=np.float32) * np.float32(approach_distance / n_steps)
     shifts = -offsets[None, :, None] * approach[:, None, :]  # (K,T,3)
     swept_r = np.sqrt(radii**2 + (step / 2) ** 2).astype(np.float32)
-    hit = np.zeros(len(centers), bool)
-    if cs.plane is not None:
-        # heights of every swept sphere: the first step's plus the shift's, as spheres_collide
-        swept = centers[:, None] + shifts[:, :, None]  # (K,T,S,3)
-        h = swept @ cs.plane[:3].astype(np.float32) + np.float32(cs.plane[3])
-        hit = (h < swept_r + cs.plane_clearance).any(axis=(1, 2))
-    if cs.tree is not None and not hit.all():
-        alive = np.flatnonzero(~hit)
-        hit[alive] = sweeps_hit(cs.points, centers[alive], swept_r, shifts[alive])
-    return hit
+    return covers_collide(cs, centers, swept_r, shifts)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -68,30 +68,40 @@ def _sweep(centers, radii, shifts, grow):  # pragma: no cover - compiled
 
 
 @kernel()
+def _hit_group(
+    p0, p1, p2, g, centers, radii, shifts, grow, strict, start, end, length2
+):  # pragma: no cover - compiled
+    """Point (p0, p1, p2) lies within ``grow`` of some sphere of run g at some step (``grow``
+    > 0: the capsules alone decide, a superset), or inside some step's sphere of run g
+    (``grow`` 0; ``strict``: closer than the radius, else at most the radius)."""
+    for s in range(g * GROUP, min(len(radii), (g + 1) * GROUP)):
+        rs = radii[s] + grow + _SLACK
+        if _capsule_d2(p0, p1, p2, start[s], end, length2) > rs * rs:
+            continue
+        if grow > 0.0:
+            return True
+        r2 = radii[s] * radii[s]
+        for t in range(len(shifts)):
+            e0 = p0 - (centers[s, 0] + shifts[t, 0])
+            e1 = p1 - (centers[s, 1] + shifts[t, 1])
+            e2 = p2 - (centers[s, 2] + shifts[t, 2])
+            d2 = e0 * e0 + e1 * e1 + e2 * e2
+            if d2 < r2 or (d2 == r2 and not strict):
+                return True
+    return False
+
+
+@kernel()
 def _hit(
     p0, p1, p2, centers, radii, shifts, grow, strict, start, end, length2, mid, bound
 ):  # pragma: no cover - compiled
-    """Point (p0, p1, p2) lies within ``grow`` of some sphere of the cover at some step
-    (``grow`` > 0: the capsules alone decide, a superset), or inside some step's sphere
-    (``grow`` 0; ``strict``: closer than the radius, else at most the radius)."""
+    """``_hit_group`` for some run, culled by the runs' bounding capsules."""
     for g in range(len(bound)):
         rg = bound[g] + grow
         if _capsule_d2(p0, p1, p2, mid[g], end, length2) > rg * rg:
             continue
-        for s in range(g * GROUP, min(len(radii), (g + 1) * GROUP)):
-            rs = radii[s] + grow + _SLACK
-            if _capsule_d2(p0, p1, p2, start[s], end, length2) > rs * rs:
-                continue
-            if grow > 0.0:
-                return True
-            r2 = radii[s] * radii[s]
-            for t in range(len(shifts)):
-                e0 = p0 - (centers[s, 0] + shifts[t, 0])
-                e1 = p1 - (centers[s, 1] + shifts[t, 1])
-                e2 = p2 - (centers[s, 2] + shifts[t, 2])
-                d2 = e0 * e0 + e1 * e1 + e2 * e2
-                if d2 < r2 or (d2 == r2 and not strict):
-                    return True
+        if _hit_group(p0, p1, p2, g, centers, radii, shifts, grow, strict, start, end, length2):
+            return True
     return False
 
 
@@ -132,19 +142,31 @@ def _points_in_sweep(
 
 
 @kernel()
-def _sweeps_hit(points, centers, radii, shifts):  # pragma: no cover - compiled
+def _sweeps_hit(points, xs, centers, radii, shifts):  # pragma: no cover - compiled
+    """points (N,3) float32 sorted by x, xs (N,) float64 their x: per cover, per run, only the
+    points in the x range of the run's capsule are looked at (a binary search), then its box,
+    its capsule and its members."""
     K = centers.shape[0]
     out = np.zeros(K, np.bool_)
     for k in range(K):
         start, end, length2, lo, hi, mid, bound = _sweep(centers[k], radii, shifts[k], 0.0)
-        for v in range(len(points)):
-            p0, p1 = np.float64(points[v, 0]), np.float64(points[v, 1])
-            p2 = np.float64(points[v, 2])
-            if p0 < lo[0] or p0 > hi[0] or p1 < lo[1] or p1 > hi[1] or p2 < lo[2] or p2 > hi[2]:
-                continue
-            if _hit(p0, p1, p2, centers[k], radii, shifts[k], 0.0, True, start, end, length2,
-                    mid, bound):  # fmt: skip
-                out[k] = True
+        for g in range(len(bound)):
+            box_lo = np.minimum(mid[g], mid[g] + end) - bound[g]
+            box_hi = np.maximum(mid[g], mid[g] + end) + bound[g]
+            first = np.searchsorted(xs, box_lo[0], "left")
+            last = np.searchsorted(xs, box_hi[0], "right")
+            for v in range(first, last):
+                p1, p2 = np.float64(points[v, 1]), np.float64(points[v, 2])
+                if p1 < box_lo[1] or p1 > box_hi[1] or p2 < box_lo[2] or p2 > box_hi[2]:
+                    continue
+                p0 = xs[v]
+                if _capsule_d2(p0, p1, p2, mid[g], end, length2) > bound[g] * bound[g]:
+                    continue
+                if _hit_group(p0, p1, p2, g, centers[k], radii, shifts[k], 0.0, True, start,
+                              end, length2):  # fmt: skip
+                    out[k] = True
+                    break
+            if out[k]:
                 break
     return out
 
@@ -182,19 +204,33 @@ def points_in_sweep(
     )
 
 
+def by_x(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(points (N,3) float32 sorted by x, their x (N,) float64): what :func:`sweeps_hit`
+    searches, built once per scene."""
+    points = np.asarray(points, np.float32).reshape(-1, 3)
+    order = np.argsort(points[:, 0], kind="stable")
+    sorted_points = np.ascontiguousarray(points[order])
+    return sorted_points, sorted_points[:, 0].astype(np.float64)
+
+
 def sweeps_hit(
-    points: np.ndarray, centers: np.ndarray, radii: np.ndarray, shifts: np.ndarray
+    points: tuple[np.ndarray, np.ndarray],
+    centers: np.ndarray,
+    radii: np.ndarray,
+    shifts: np.ndarray | None = None,
 ) -> np.ndarray:
-    """(K,) bool: some point of ``points`` (N,3) lies strictly inside some sphere of cover k,
-    centers (K,S,3) and radii (S,), at some step shifts[k] (K,T,3) (evenly spaced along one
-    line per cover, T ≥ 1)."""
+    """(K,) bool: some point lies strictly inside some sphere of cover k, centers (K,S,3) and
+    radii (S,), at some step shifts[k] (K,T,3) (evenly spaced along one line per cover,
+    T ≥ 1; None: the covers where they are). ``points``: :func:`by_x` of the (N,3) points."""
     centers = np.asarray(centers, np.float64)
-    shifts = np.asarray(shifts, np.float64)
-    if centers.shape[0] == 0 or len(points) == 0:
+    if shifts is None:
+        shifts = np.zeros((centers.shape[0], 1, 3))
+    if centers.shape[0] == 0 or len(points[0]) == 0:
         return np.zeros(centers.shape[0], bool)
     return _sweeps_hit(
-        np.ascontiguousarray(points, np.float32),
+        points[0],
+        points[1],
         np.ascontiguousarray(centers),
         np.ascontiguousarray(radii, np.float64).reshape(-1),
-        np.ascontiguousarray(shifts),
+        np.ascontiguousarray(shifts, np.float64),
     )

@@ -20,7 +20,7 @@ from multigrasp.models.representation.analytic import (
 )
 from multigrasp.models.voxels import group_by_voxel, voxel_members
 from multigrasp.planning.preprocess import preprocess
-from multigrasp.planning.sweep import points_in_sweep, sweeps_hit
+from multigrasp.planning.sweep import by_x, points_in_sweep, sweeps_hit
 
 
 def _scene(seed: int):
@@ -82,7 +82,7 @@ def test_sweeps_hit_is_a_point_strictly_inside_some_step(seed):
     radii = covers[0][1]
     shifts = np.stack([_shifts(rng, 9)[1:] for _ in covers])
     obstacles = scene.points[~scene.on_plane]
-    got = sweeps_hit(obstacles, centers, radii, shifts)
+    got = sweeps_hit(by_x(obstacles), centers, radii, shifts)
     tree = cKDTree(obstacles)
     want = []
     for k in range(len(covers)):
@@ -91,7 +91,12 @@ def test_sweeps_hit_is_a_point_strictly_inside_some_step(seed):
         want.append(bool((d < np.tile(radii, len(shifts[k]))).any()))
     assert want.count(True) and want.count(False)  # both answers are exercised
     np.testing.assert_array_equal(got, want)
-    assert not sweeps_hit(np.zeros((0, 3), np.float32), centers, radii, shifts).any()
+    assert not sweeps_hit(by_x(np.zeros((0, 3))), centers, radii, shifts).any()
+    # no shifts: the covers where they are, as the shifts' first step
+    np.testing.assert_array_equal(
+        sweeps_hit(by_x(obstacles), centers, radii),
+        sweeps_hit(by_x(obstacles), centers, radii, np.zeros((len(covers), 1, 3))),
+    )
 
 
 def _contact_friction_by_arrays(points, normals, center, rotation, depth, x_min, half_height):
@@ -170,3 +175,19 @@ def test_preshapes_hold_every_preshape_a_grasp_can_take(name):
     cfg = hand.grasp_configuration(types, rng.uniform(0.0, 0.12, n), rng.uniform(0.0, 0.04, n))
     table = {row.tobytes() for row in hand.preshapes()}
     assert all(row.tobytes() in table for row in cfg.q_preshape)
+
+
+def test_covers_collide_is_the_plane_or_a_point_inside_on_both_threads():
+    from multigrasp.planning import collision
+
+    scene = _scene(9)
+    cs = collision.build_collision_scene(scene)
+    rng = np.random.default_rng(9)
+    covers = [_cover(rng, scene, lift=rng.uniform(0.0, 0.12)) for _ in range(3 * 64)]
+    centers, radii = np.stack([c for c, _ in covers]), covers[0][1]
+    h = centers @ cs.plane[:3].astype(np.float32) + np.float32(cs.plane[3])
+    d, _ = cKDTree(cs.points).query(centers.reshape(-1, 3), k=1)
+    want = (h < radii + cs.plane_clearance).any(1) | (d.reshape(len(covers), -1) < radii).any(1)
+    assert 0 < want.sum() < len(want)
+    np.testing.assert_array_equal(collision.covers_collide(cs, centers, radii), want)
+    np.testing.assert_array_equal(collision.covers_collide(cs, centers[:5], radii), want[:5])

@@ -1,5 +1,5 @@
 """Stage ``collision``: every candidate's pre-shaped hand, in its final pose, against the
-scene (batched sphere sets, ``collision.sets_collide``) and, with the ``UnseenSpace`` term,
+scene (sphere covers, ``collision.covers_collide``) and, with the ``UnseenSpace`` term,
 against space the camera never observed; the survivors go on best first."""
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ class Collide:
     def check(self, ctx: PlanContext, grasps: GraspArray):
         """(free grasps best first, their sphere centres (K',S,3), radii (S,))."""
         centers, radii = collision.posed_spheres(ctx.hand, grasps.q_preshape, grasps.wrist)
-        hit = collision.sets_collide(ctx.collision_scene, centers, radii)
+        hit = collision.covers_collide(ctx.collision_scene, centers, radii)
         ctx.add_count("collision_removed", int(hit.sum()))
         for term in self.checks:
             if term.active(ctx):
