@@ -107,6 +107,12 @@ def unpack_neighbourhood(blob: str) -> np.ndarray:
     return np.frombuffer(base64.b64decode(blob), "<f2").reshape(-1, 3).astype(np.float32)
 
 
+#: Rows of the PointNet pooled at once: 16 × 128 points × 128 activations (1 MB) stay in a
+#: core's cache between the last layer and the max-pool; the whole batch at once goes through
+#: memory and took 1.5x as long (the same numbers: rows are independent).
+POOL_ROWS = 16
+
+
 class PointFeatureEncoder(nn.Module):
     """Tiny PointNet: (B,K,3) local points → (B,A,D,2) features in [0,1].
 
@@ -124,8 +130,10 @@ class PointFeatureEncoder(nn.Module):
     def forward(self, points: torch.Tensor) -> torch.Tensor:
         """points: (B,K,3) float32 → (B,A,D,2) float32."""
         # max(relu(h)) == relu(max(h)) exactly (relu is monotonic): pooling first applies the
-        # last ReLU to B rows instead of B·K.
-        pooled = torch.relu(self.point_mlp[:-1](points).amax(dim=1))
+        # last ReLU to B rows instead of B·K. Rows are pooled POOL_ROWS at a time, so their
+        # per-point activations stay in the core's cache between the layer and the pool.
+        mlp = self.point_mlp[:-1]
+        pooled = torch.relu(torch.cat([mlp(rows).amax(dim=1) for rows in points.split(POOL_ROWS)]))
         return torch.sigmoid(self.out(pooled)).reshape(-1, self.num_angles, self.num_depths, 2)
 
 

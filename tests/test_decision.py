@@ -195,3 +195,17 @@ def test_worker_threads_do_not_change_the_probabilities(kind):
         assert policy._workers(len(x)) == threads
         np.testing.assert_array_equal(policy.predict(x, batch_size=batch), one)
     assert DecisionPolicy(model, {"hand": "h"}, num_threads=2)._workers(100) == 1
+
+
+def test_point_encoder_pools_in_row_blocks_as_over_the_whole_batch(monkeypatch):
+    from multigrasp.models import features
+
+    torch.manual_seed(0)
+    enc = features.PointFeatureEncoder(12, 5).eval()
+    points = torch.randn(2 * features.POOL_ROWS + 5, 128, 3)
+    with torch.inference_mode():
+        blocks = enc(points)
+        monkeypatch.setattr(features, "POOL_ROWS", 10**6)
+        whole = enc(points)
+    assert blocks.shape == (len(points), 12, 5, 2)
+    torch.testing.assert_close(blocks, whole, rtol=0, atol=1e-6)
