@@ -15,7 +15,12 @@ success per attempt, attempts without a grasp (by the planner stage that ran out
 ``clearing.no_grasp_stage``) and picks per hour, per set and model. Each model's results are
 kept as JSON under ``--out`` so a rerun only runs what is missing.
 
+Each ``--model LABEL=WEIGHTS[,POLICY]`` is one run: a checkpoint root and the plate-level
+policy (``sim.clearing.FALLBACKS``; default ``below-cut``).
+
 Usage: python bench/clear_plate.py --model shipped=models/weights --model new=DIR [--workers 2]
+       python bench/clear_plate.py --model below-cut=models/weights \
+           --model wider=models/weights,wider
 """
 
 from __future__ import annotations
@@ -48,15 +53,18 @@ def sets(plates: int, tmp: Path) -> list[tuple[str, dict]]:
     return out
 
 
-def run(label: str, weights: str, plates: int, workers: int, out: Path) -> dict[str, dict]:
-    """{set: bench dict} for one model, from ``out/<label>.json`` where already run."""
+def run(
+    label: str, weights: str, plates: int, workers: int, out: Path, fallback: str = "below-cut"
+) -> dict[str, dict]:
+    """{set: bench dict} for one model and plate policy, from ``out/<label>.json`` where
+    already run."""
     path = out / f"{label}.json"
     done = json.loads(path.read_text()) if path.exists() else {}
     with tempfile.TemporaryDirectory() as tmp:
         for name, kw in sets(plates, Path(tmp)):
             if name in done:
                 continue
-            r = bench("model", workers=workers, weights=weights, fallback="below-cut", **kw)
+            r = bench("model", workers=workers, weights=weights, fallback=fallback, **kw)
             r.pop("per_object")
             done[name] = r
             path.write_text(json.dumps(done, indent=1))
@@ -80,8 +88,8 @@ def section(results: dict[str, dict[str, dict]], plates: int) -> str:
     names = list(next(iter(results.values())))
     head = ["set"] + [f"{m}: completion, success per attempt" for m in labels]
     rows = [[n] + [_cell(results[m][n]) for m in labels] for n in names]
-    head2 = ["set", "model", "plates cleared", "no grasp (stage that ran out)", "fallback ok",
-             "left most", "picks/h", "picks/h robot"]  # fmt: skip
+    head2 = ["set", "run", "plates cleared", "no grasp (stage that ran out)", "fallback ok",
+             "found wider ok", "left most", "picks/h", "picks/h robot"]  # fmt: skip
     rows2 = []
     for n in names:
         for m in labels:
@@ -90,7 +98,8 @@ def section(results: dict[str, dict[str, dict]], plates: int) -> str:
             left = ", ".join(f"{k} {v}" for k, v in list(r["left"].items())[:3]) or "none"
             rows2.append([
                 n, m, f"{r['cleared_plates']}/{r['scenes']}", f"{r['no_grasp']} ({stages})",
-                f"{r['fallback_successes']}/{r['fallback_trials']}", left,
+                f"{r['fallback_successes']}/{r['fallback_trials']}",
+                f"{r.get('wider_successes', 0)}/{r.get('wider_trials', 0)}", left,
                 f"{r['picks_per_hour']:.0f}", f"{r['picks_per_hour_robot']:.0f}",
             ])  # fmt: skip
     tot = []
@@ -102,8 +111,10 @@ def section(results: dict[str, dict[str, dict]], plates: int) -> str:
                    f"({s}/{t})")  # fmt: skip
     return "\n\n".join(
         [
-            f"`sim bench --policy model --fallback below-cut` with each model; builtin plates of "
-            f"the **held-out** seed {HELD_OUT_SEED} (20 mixed, {plates} per category alone), "
+            "`sim bench --policy model --fallback POLICY` per run (below-cut unless the run "
+            "names another: `wider` plans again with 4x the seeds and candidates first); "
+            f"builtin plates of the **held-out** seed {HELD_OUT_SEED} (20 mixed, {plates} per "
+            "category alone), "
             "folders A and B of `bench/sim_folder.py` (30 plates each, seed 5). Completion: "
             "objects picked / objects on the plates; success: successful trials / executed "
             "trials (fallback trials below the cut included).",
@@ -121,23 +132,29 @@ def section(results: dict[str, dict[str, dict]], plates: int) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--model", action="append", required=True, metavar="LABEL=WEIGHTS")
+    ap.add_argument("--model", action="append", required=True, metavar="LABEL=WEIGHTS[,POLICY]")
     ap.add_argument("--plates", type=int, default=10)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="bench/out/clear_plate")
     ap.add_argument("--write", action="store_true", help="write the RESULTS.md section")
+    ap.add_argument(
+        "--section", default="clear_plate", help="its name (another keeps the models' table)"
+    )
     ap.add_argument("--notes", default=None, help="a markdown file appended to the section")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results = {}
     for spec in args.model:
-        label, weights = spec.split("=", 1)
-        results[label] = run(label, weights, args.plates, args.workers, out)
+        label, rest = spec.split("=", 1)
+        weights, _, fallback = rest.partition(",")
+        results[label] = run(
+            label, weights, args.plates, args.workers, out, fallback or "below-cut"
+        )
     if args.write:
         notes = Path(args.notes).read_text().strip() if args.notes else ""
         write_section(
-            "clear_plate", section(results, args.plates) + ("\n\n" + notes if notes else "")
+            args.section, section(results, args.plates) + ("\n\n" + notes if notes else "")
         )
 
 

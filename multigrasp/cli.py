@@ -167,8 +167,17 @@ def _add_sim_commands(sub) -> None:
         "--fallback",
         default="none",
         metavar="POLICY",
-        help="when no grasp passes the confidence cut: 'none' (execute nothing) or 'below-cut' "
-        "(execute the best collision-free grasp below it; its trial is marked as a fallback)",
+        help="when no grasp passes the confidence cut: 'none' (execute nothing), 'below-cut' "
+        "(execute the best collision-free grasp below it; its trial is marked as a fallback) or "
+        "'wider' (plan again with 4x the seeds and candidates, then the same)",
+    )
+    ben.add_argument(
+        "--plan-option",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a plan option for every plan (a field of the plan request, e.g. "
+        "centroid_scale=0.04); repeat for several",
     )
     ben.add_argument("--json", default=None, metavar="OUT", help="also write the summary here")
     ben.set_defaults(func=_cmd_sim_bench)
@@ -256,15 +265,36 @@ def _cmd_sim_bench(args) -> int:
         )
         return 2
 
-    r = bench(
-        args.policy, scenes=args.scenes, seed=args.seed, objects=args.objects,
-        workers=args.workers, weights=args.weights, categories=args.categories,
-        min_score=args.min_score, max_failures=max_failures, fallback=args.fallback,
-    )  # fmt: skip
+    try:
+        plan_options = _plan_options(args.plan_option)
+        r = bench(
+            args.policy, scenes=args.scenes, seed=args.seed, objects=args.objects,
+            workers=args.workers, weights=args.weights, categories=args.categories,
+            min_score=args.min_score, max_failures=max_failures, fallback=args.fallback,
+            plan_options=plan_options,
+        )  # fmt: skip
+    except ValueError as exc:  # a bad --plan-option (InvalidParameterError names it)
+        print(f"multigrasp: error: {exc}", file=sys.stderr)
+        return 2
     print(format_report(r))
     if args.json:
         write_json(r, args.json)
     return 0
+
+
+def _plan_options(pairs: list[str]) -> dict:
+    """``NAME=VALUE`` strings → plan options, each value read as JSON where it parses
+    (numbers, true/false) and as a string otherwise; PlanOptions validates them."""
+    out = {}
+    for pair in pairs:
+        name, sep, text = pair.partition("=")
+        if not sep or not name:
+            raise ValueError(f"--plan-option wants NAME=VALUE, got {pair!r}")
+        try:
+            out[name.strip()] = json.loads(text)
+        except json.JSONDecodeError:
+            out[name.strip()] = text
+    return out
 
 
 def _cmd_serve(args) -> int:

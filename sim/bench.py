@@ -47,6 +47,7 @@ def bench(
     min_score: float | None = None,
     max_failures: int = MAX_FAILURES,
     fallback: str = "none",
+    plan_options: dict | None = None,
 ) -> dict:
     """Clear plates ``0..scenes-1`` of run ``seed`` with ``policy`` and summarise.
 
@@ -56,7 +57,9 @@ def bench(
     whose plan returns no grasp executes nothing and counts towards the plate's failures in a
     row); ``max_failures``: attempts in a row without a success that end a plate (the stop
     rule); ``fallback``: the plate-level policy when no grasp passes the cut
-    (``clearing.FALLBACKS``: ``"none"``, or ``"below-cut"`` to execute the best grasp below it).
+    (``clearing.FALLBACKS``: ``"none"``, ``"below-cut"`` to execute the best grasp below it,
+    ``"wider"`` to plan again with a wider search first);
+    ``plan_options``: further plan options for every plan (``Policy.plan_options``).
 
     Returns:
         A JSON-able dict: ``policy``, ``success_rate`` (successes / executed trials),
@@ -65,8 +68,9 @@ def bench(
         ``picks_per_hour`` (planning included), ``picks_per_hour_robot`` (without),
         ``plan_ms_median``, ``per_object`` ({name: {instances, picked, trials, successes,
         success_rate}}), ``fallback`` (the policy), ``fallback_trials`` and
-        ``fallback_successes`` (trials executed below the cut), ``max_failures``, and
-        context: ``hand``,
+        ``fallback_successes`` (trials executed below the cut), ``wider_trials`` and
+        ``wider_successes`` (trials the ``"wider"`` policy's second plan found),
+        ``max_failures``, and context: ``hand``,
         ``ranking`` (the planner's ``models["ranking"]``: explore, decision-model or
         antipodal-prior), ``scenes``, ``seed``, ``objects``, ``objects_total``, ``picked``
         (objects lifted off), ``cleared_plates``, ``no_grasp`` (attempts without a grasp),
@@ -83,6 +87,8 @@ def bench(
         pol = replace(pol, min_score=float(min_score))
     if fallback != pol.fallback:
         pol = replace(pol, fallback=fallback)
+    if plan_options:
+        pol = replace(pol, plan_options=tuple(sorted(plan_options.items())))
     src = ObjectSource(objects, tuple(categories) if categories else None)
     plates: list[Plate] = []
     t0 = time.perf_counter()
@@ -106,6 +112,7 @@ def bench(
     summary["min_score"] = pol.min_score
     summary["fallback"] = pol.fallback
     summary["max_failures"] = int(max_failures)
+    summary["plan_options"] = dict(pol.plan_options)
     return summary
 
 
@@ -130,6 +137,7 @@ def summarise(
     total = sum(p.num_objects for p in plates)
     picked = sum(p.picked for p in plates)
     fell = [a for a in done if a.fallback]
+    wide = [a for a in done if a.wider]
     return {
         "policy": policy,
         "success_rate": succ / len(done) if done else 0.0,
@@ -143,6 +151,8 @@ def summarise(
         "plan_ms_median": float(np.median(plan)) if plan else 0.0,
         "fallback_trials": len(fell),
         "fallback_successes": int(sum(a.success for a in fell)),
+        "wider_trials": len(wide),
+        "wider_successes": int(sum(a.success for a in wide)),
         "hand": hand,
         "ranking": rankings[0] if len(rankings) == 1 else ",".join(rankings),
         "scenes": len(plates),
@@ -230,7 +240,8 @@ def format_report(r: dict) -> str:
         f"{r['cleared_plates']}/{r['scenes']} plates cleared); success {r['success_rate']:.1%} "
         f"({r['successes']}/{r['trials']} trials; {r['no_grasp']} attempts without a grasp; "
         f"fallback {r['fallback']}: {r['fallback_successes']}/{r['fallback_trials']} below the "
-        f"cut; stop after {r['max_failures']} failures in a row)",
+        f"cut, {r['wider_successes']}/{r['wider_trials']} found wider; stop after "
+        f"{r['max_failures']} failures in a row)",
         f"{'category':<14} {'objects':>7} {'picked':>6} {'done':>6} {'trials':>6} {'success':>8}",
     ]
     for name, c in r["per_category"].items():

@@ -31,12 +31,15 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from multigrasp.errors import InvalidParameterError
 from multigrasp.hands.hand import Hand, get_hand
 from multigrasp.models.features import seed_neighbourhoods
+from multigrasp.planning.options import PlanOptions
 from multigrasp.planning.response import empty_stage
 
 from .camera import SIM_STREAM, DepthCamera
@@ -66,7 +69,15 @@ PLAN_SEEDS = 512
 
 
 #: Plate-level policies for an attempt whose plan has no grasp above the cut (``Policy``).
-FALLBACKS = ("none", "below-cut")
+FALLBACKS = ("none", "below-cut", "wider")
+#: The ``"wider"`` policy's second look: four times the seeds, four times the candidates kept
+#: for the collision check and up to four cells per seed. A plan's budget is sized for speed,
+#: and where every candidate collided (most attempts without a grasp: docs/experiments.md,
+#: "Clearing the plate"), collision-free grasps are often among the cells it left unchecked.
+WIDER_SEARCH = {"num_seeds": 4 * PLAN_SEEDS, "max_candidates": 2000, "candidates_per_seed": 4}
+#: Plan options every attempt sets from the policy, the plate and the camera itself.
+SIM_SET = frozenset({"camera_pose", "mode", "hand", "seed", "top_k", "num_seeds",
+                     "explore_types", "min_score"})  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -90,7 +101,14 @@ class Policy:
     ``fallback``: what an attempt does when no grasp passes the exploit-mode confidence cut:
     ``"none"`` executes nothing (the attempt counts as a failure towards the plate's stop
     rule), ``"below-cut"`` executes the best collision-free grasp below the cut (re-planned
-    with ``min_score`` 0; the trial is recorded like any other and marked ``fallback``)."""
+    with ``min_score`` 0; the trial is recorded like any other and marked ``fallback``),
+    ``"wider"`` plans again with a wider search (``WIDER_SEARCH``) and executes its best grasp
+    above the cut or, with none, its best one below (marked ``fallback``); either way the
+    attempt is marked ``wider``.
+
+    ``plan_options``: further plan options ((name, value) pairs of
+    ``planning.options.PlanOptions``, e.g. a ranking term's scale) for every plan of the
+    policy; not those the simulator sets itself (``SIM_SET``)."""
 
     name: str
     hand: str
@@ -100,10 +118,18 @@ class Policy:
     min_score: float | None = None
     explore_types: str = "uniform"
     fallback: str = "none"
+    plan_options: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         if self.fallback not in FALLBACKS:
             raise ValueError(f"fallback must be one of {FALLBACKS}")
+        given = dict(self.plan_options)
+        if set(given) & SIM_SET:
+            raise ValueError(f"the simulator sets {sorted(set(given) & SIM_SET)} itself")
+        try:
+            PlanOptions.parse(**given)
+        except InvalidParameterError as exc:  # it names the option
+            raise ValueError(str(exc)) from None
         if self.sample_top < 1:
             raise ValueError("sample_top must be >= 1")
         if self.min_score is not None and not 0.0 <= self.min_score <= 1.0:
@@ -185,6 +211,7 @@ class Attempt:
             the executed trial on the plate (-1 when the planner returned no grasp).
         executed: a grasp was executed (False: ``reason == "no_grasp"``).
         fallback: the executed grasp came from below the confidence cut (``Policy.fallback``).
+        wider: the grasp (or its absence) came from the ``"wider"`` policy's second plan.
         success, reason: the trial's verdict (``TrialResult.reason`` or ``"no_grasp"``).
         why: for an attempt without a grasp, the planner stage whose survivors ran out
             (``no_grasp_stage``: ``surface``, ``width``, ``cone``, ``floor``, ``cut``,
@@ -210,6 +237,7 @@ class Attempt:
     success: bool
     reason: str
     fallback: bool = False
+    wider: bool = False
     why: str = ""
     target: int = -1
     held: int = -1
@@ -404,13 +432,23 @@ def _attempt(
         top_k=policy.sample_top,
         num_seeds=PLAN_SEEDS,
         explore_types=policy.explore_types,
+        **dict(policy.plan_options),
     )
     result = planner.plan(cloud.points, min_score=policy.min_score, **plan)
-    fallback, why = False, no_grasp_stage(result.counts) if len(result.grasps) == 0 else ""
-    if len(result.grasps) == 0 and policy.fallback == "below-cut" and policy.mode == "exploit":
+    g = result.grasps
+    fallback, wider, why = False, False, no_grasp_stage(result.counts) if len(g) == 0 else ""
+    if len(g) == 0 and policy.fallback == "below-cut" and policy.mode == "exploit":
         # nothing passed the cut: the best grasp below it is still the model's best guess,
         # and its trial is the data the model lacks there
         result, fallback = planner.plan(cloud.points, min_score=0.0, **plan), True
+        g = result.grasps
+    elif len(g) == 0 and policy.fallback == "wider" and policy.mode == "exploit":
+        # one more plan, searching wider: its grasps above the cut, else its best below it
+        wide = {**plan, **WIDER_SEARCH, "fallback": 1}
+        result, wider = planner.plan(cloud.points, min_score=policy.min_score, **wide), True
+        g = result.grasps
+        if len(g) == 0 and result.fallback is not None and len(result.fallback):
+            g, fallback = result.fallback, True
     t2 = time.perf_counter()
     plate.ranking = result.models["ranking"] or ""
     timing = {
@@ -418,10 +456,11 @@ def _attempt(
         "render_ms": (t1 - t0) * 1e3,
         "num_points": len(cloud.points),
     }
-    g = result.grasps
     if len(g) == 0:
         why = no_grasp_stage(result.counts)  # the last plan's (the fallback's, if it ran)
-        return Attempt(plate_index, k, -1, False, False, "no_grasp", why=why, **timing)
+        return Attempt(
+            plate_index, k, -1, False, False, "no_grasp", wider=wider, why=why, **timing
+        )
     if len(g) > 1:
         pick = int(np.random.default_rng(_sub_seed(scene_seed, k, 4)).integers(len(g)))
         g = g.take(np.array([pick]))
@@ -445,6 +484,7 @@ def _attempt(
         success=bool(res.success),
         reason=res.reason,
         fallback=fallback,
+        wider=wider,
         why=why,
         target=target,
         held=int(res.object_index),

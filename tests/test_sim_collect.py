@@ -305,3 +305,59 @@ def test_fallback_executes_the_best_grasp_below_the_cut_and_the_stop_rule_holds(
         bench("model", max_failures=0, **kw)
     with pytest.raises(ValueError, match="fallback"):
         bench("model", fallback="push", **kw)
+
+
+def _recording_plans(monkeypatch) -> list[dict]:
+    """The keyword arguments of every plan the in-process worker makes (a call-recording
+    stand-in around the real ``Planner.plan``)."""
+    from multigrasp.planning.pipeline import Planner
+
+    calls: list[dict] = []
+    real = Planner.plan
+
+    def plan(self, points, **kw):
+        calls.append(kw)
+        return real(self, points, **kw)
+
+    monkeypatch.setattr(Planner, "plan", plan)
+    return calls
+
+
+def test_wider_plans_again_with_the_wider_search_and_marks_what_it_found(monkeypatch):
+    """With a cut nothing passes (min_score 1), ``fallback="wider"`` plans each attempt a
+    second time with the wider search and one fallback grasp asked for, and executes that."""
+    from multigrasp.sim import clearing
+    from multigrasp.sim.bench import bench
+
+    calls = _recording_plans(monkeypatch)
+    r = bench("model", scenes=1, seed=SEED, workers=1, min_score=1.0, fallback="wider")
+    firsts, seconds = calls[0::2], calls[1::2]
+    assert len(firsts) == len(seconds) >= 1
+    assert all(c["num_seeds"] == clearing.PLAN_SEEDS and "fallback" not in c for c in firsts)
+    for c in seconds:
+        assert {k: c[k] for k in clearing.WIDER_SEARCH} == clearing.WIDER_SEARCH
+        assert c["fallback"] == 1 and c["min_score"] == 1.0 and c["seed"] is not None
+    assert r["fallback"] == "wider" and r["trials"] >= 1
+    assert r["wider_trials"] == r["fallback_trials"] == r["trials"]  # all from below the cut
+    assert r["wider_successes"] == r["fallback_successes"] == r["successes"]
+
+
+def test_plan_options_reach_every_plan_and_bad_ones_are_refused(monkeypatch, capsys):
+    from multigrasp.sim.bench import bench
+
+    calls = _recording_plans(monkeypatch)
+    r = bench("model", scenes=1, seed=SEED, workers=1, plan_options={"centroid_scale": 0.03})
+    assert calls and all(c["centroid_scale"] == 0.03 for c in calls)
+    assert r["plan_options"] == {"centroid_scale": 0.03}
+    with pytest.raises(ValueError, match="centroid_scal"):
+        bench("model", scenes=1, seed=SEED, workers=1, plan_options={"centroid_scal": 1})
+    with pytest.raises(ValueError, match="itself"):
+        bench("model", scenes=1, seed=SEED, workers=1, plan_options={"seed": 3})
+    with pytest.raises(ValueError, match="centroid_scale"):
+        bench("model", scenes=1, seed=SEED, workers=1, plan_options={"centroid_scale": -1})
+    # the CLI reads NAME=VALUE as JSON where it parses, and refuses a malformed pair
+    args = ["sim", "bench", "--scenes", "1", "--workers", "1", "--seed", str(SEED)]
+    assert main([*args, "--plan-option", "contact_check=false"]) == 0
+    assert calls[-1]["contact_check"] is False
+    assert main([*args, "--plan-option", "contact_check"]) == 2
+    assert "NAME=VALUE" in capsys.readouterr().err
