@@ -98,9 +98,19 @@ def run(
         return res
 
     clearing.run_trial = run_trial
+    attempt0 = clearing._attempt
+
+    def attempt(world, *a, **kw):
+        if "start" not in last:  # the plate as the first attempt sees it
+            last["start"] = where(world)
+        last["world"] = world
+        return attempt0(world, *a, **kw)
+
+    clearing._attempt = attempt
     try:
         for cat in categories:
             for k in range(scenes):
+                last.pop("start", None)
                 plate = clearing.clear_plate(seed, k, pol, planner, hand, categories=(cat,))
                 left = plate.num_objects - plate.picked
                 rows.append(
@@ -111,11 +121,50 @@ def run(
                         "left": left,
                         "no_grasp": [a.why for a in plate.attempts if not a.executed],
                         "fallback": [a.why for a in plate.attempts if a.fallback],
+                        "start": last.get("start", []),
+                        "end": where(last["world"]) if left and "world" in last else [],
                     }
                 )
     finally:
         clearing.run_trial = run0
+        clearing._attempt = attempt0
     return rows
+
+
+def where(world) -> list[dict]:
+    """Each object on the plate: ``crowded`` (another object's observed points within
+    ``CROWDED`` of its own), ``border`` (its observed points within ``VIEW_EDGE_BAND`` of the
+    view's border: the image cuts it), ``unseen`` (no point observed), from one render of the
+    objects still on the table."""
+    from scipy.spatial import cKDTree
+
+    from multigrasp.planning.collision import VIEW_EDGE_BAND
+    from multigrasp.planning.preprocess import inside_view, view_bounds
+
+    live = np.flatnonzero(~world.removed)
+    if len(live) == 0:
+        return []
+    cloud = clearing._live_scene(world, ~world.removed).render(np.random.default_rng(0))
+    view = view_bounds(cloud.points)
+    out = []
+    for j, i in enumerate(live):  # labels index the rendered (live) objects in order
+        mine = cloud.points[cloud.labels == j]
+        others = cloud.points[(cloud.labels >= 0) & (cloud.labels != j)]
+        crowded = bool(len(mine) and len(others)) and bool(
+            cKDTree(others).query(mine, distance_upper_bound=CROWDED)[0].min() < CROWDED
+        )
+        border = bool(len(mine)) and view is not None and bool(
+            inside_view(view, mine).min() < VIEW_EDGE_BAND
+        )
+        obj = world.scene.objects[i]
+        out.append({"name": obj.name, "category": obj.category, "crowded": crowded,
+                    "border": border, "unseen": not len(mine)})  # fmt: skip
+    return out
+
+
+#: Observed points of two objects this close (m) make them crowded: a finger (16 mm) does
+#: not fit between them.
+CROWDED = 0.01
 
 
 def single_object_funnel(category: str, seeds: range, weights: str | None = None) -> dict:
@@ -187,7 +236,19 @@ def report(rows: list[dict]) -> str:
                 )
         names = Counter(t["name"] for t in bad)
         out.append(f"  failed by object: {dict(names)}")
+        start = [o for p in ps for o in p.get("start", [])]
+        end = [o for p in ps for o in p.get("end", [])]
+        out.append(f"  {_where_line(start, 'at the start')}; {_where_line(end, 'left')}")
     return "\n".join(out)
+
+
+def _where_line(objs: list[dict], label: str) -> str:
+    n = len(objs)
+    if n == 0:
+        return f"{label}: none"
+    c = Counter("unseen" if o["unseen"] else "border" if o["border"] else
+                "crowded" if o["crowded"] else "alone" for o in objs)  # fmt: skip
+    return f"{label} {n}: " + ", ".join(f"{k} {100 * v / n:.0f} %" for k, v in sorted(c.items()))
 
 
 def main() -> None:

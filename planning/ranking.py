@@ -32,7 +32,7 @@ from multigrasp.models.representation.analytic import (
     OUTLINE_HALF_WINDOW,
     RUNS_ON,
     RUNS_ON_TOLERANCE,
-    contact_friction_at,
+    contact_friction,
     friction_score,
 )
 from multigrasp.models.representation.base import Representation
@@ -317,16 +317,16 @@ def contacts_hold(rep, scene: SceneCloud, grasps: GraspArray, j: int, floor: flo
     )
     voxels = np.asarray(scene.tree.query_ball_point(t, reach + scene.voxel_size), np.int64)
     voxels = voxels[~scene.on_plane[voxels]]  # the support is not a contact
-    mu = contact_friction_at(
+    mu = contact_friction(
         scene.raw_points,
         scene.normals,
-        scene.raw_voxel,
-        scene.raw_indices_in_voxels(voxels),
         t,
         R,
         depth,
         rep.x_min,
         rep.finger_half_height,
+        normal_of=scene.raw_voxel,
+        rows=scene.raw_indices_in_voxels(voxels),
     )
     return not bool(np.any(friction_score(mu[np.isfinite(mu)]) < floor))
 

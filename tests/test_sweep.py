@@ -16,7 +16,6 @@ from multigrasp.models.representation.analytic import (
     RUNS_ON_POINTS,
     RUNS_ON_TOLERANCE,
     contact_friction,
-    contact_friction_at,
 )
 from multigrasp.models.voxels import group_by_voxel, voxel_members
 from multigrasp.planning.preprocess import preprocess
@@ -144,9 +143,9 @@ def test_contact_friction_is_its_array_definition(seed):
         pts, nrm = scene.raw_points[rows], scene.normals[scene.raw_voxel[rows]]
         depth = float(rng.uniform(0.005, 0.03))
         want = _contact_friction_by_arrays(pts, nrm, center, rotation, depth, -0.01, 0.01)
-        at = contact_friction_at(
-            scene.raw_points, scene.normals, scene.raw_voxel, rows, center, rotation, depth,
-            -0.01, 0.01,
+        at = contact_friction(
+            scene.raw_points, scene.normals, center, rotation, depth, -0.01, 0.01,
+            normal_of=scene.raw_voxel, rows=rows,
         )  # fmt: skip
         np.testing.assert_allclose(at, want, rtol=1e-9, atol=1e-12)
         np.testing.assert_allclose(

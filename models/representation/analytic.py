@@ -111,9 +111,11 @@ def contact_friction(
     depth: float,
     x_min: float,
     half_height: float,
+    normal_of: np.ndarray | None = None,
+    rows: np.ndarray | None = None,
 ) -> np.ndarray:
     """Friction the two contacts of one parallel grasp need, re-measured on raw points (the
-    contact check in the module docstring).
+    contact check in the module docstring); one compiled pass that holds no GIL.
 
     Args:
         points: (P,3) observed points near the grasp (raw, not subsampled), metres.
@@ -122,6 +124,9 @@ def contact_friction(
         depth: how far past the grasp point the slab reaches along x, metres.
         x_min: where the slab starts along x (negative: above the grasp point), metres.
         half_height: the finger's half extent along z, metres.
+        normal_of, rows: a scene's raw points without gathering them: only ``points[rows]``
+            (rows (R,) int64) count, with the normals ``normals[normal_of[rows]]``
+            (normal_of (P,) int64, normals (N,3): their voxels'); None: every point, its own.
 
     Returns:
         (2,) μ at the +y and the -y contact: tan of the angle between the observed normal and
@@ -130,29 +135,10 @@ def contact_friction(
         ``OUTLINE_HALF_WINDOW`` of it; NaN where the outline has fewer than
         ``OUTLINE_MIN_BINS`` bands.
     """
-    points = np.ascontiguousarray(points, np.float64).reshape(-1, 3)
-    normals = np.ascontiguousarray(normals, np.float64).reshape(-1, 3)
-    every = np.arange(len(points), dtype=np.int64)
-    return contact_friction_at(
-        points, normals, every, every, center, rotation, depth, x_min, half_height
-    )
-
-
-def contact_friction_at(
-    points: np.ndarray,
-    normals: np.ndarray,
-    normal_of: np.ndarray,
-    rows: np.ndarray,
-    center: np.ndarray,
-    rotation: np.ndarray,
-    depth: float,
-    x_min: float,
-    half_height: float,
-) -> np.ndarray:
-    """:func:`contact_friction` on ``points[rows]`` (points (R,3) float32 or float64) with
-    the normals ``normals[normal_of[rows]]`` (normals (N,3), normal_of (R,) int64): a scene's
-    raw points and their voxels' normals, without gathering them (one compiled pass, no GIL
-    held)."""
+    if rows is None:
+        points = np.ascontiguousarray(points, np.float64).reshape(-1, 3)
+        normals = np.ascontiguousarray(normals, np.float64).reshape(-1, 3)
+        rows = normal_of = np.arange(len(points), dtype=np.int64)
     return contact_friction_rows(
         np.ascontiguousarray(points),
         np.ascontiguousarray(normals),
