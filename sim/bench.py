@@ -58,7 +58,8 @@ def bench(
     row); ``max_failures``: attempts in a row without a success that end a plate (the stop
     rule); ``fallback``: the plate-level policy when no grasp passes the cut
     (``clearing.FALLBACKS``: ``"none"``, ``"below-cut"`` to execute the best grasp below it,
-    ``"wider"`` to plan again with a wider search first);
+    ``"wider"`` to plan again with a wider search first, ``"look-again"`` to plan again from a
+    camera moved over an object the image border cuts);
     ``plan_options``: further plan options for every plan (``Policy.plan_options``).
 
     Returns:

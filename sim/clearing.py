@@ -29,7 +29,7 @@ import hashlib
 import os
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -69,7 +69,7 @@ PLAN_SEEDS = 512
 
 
 #: Plate-level policies for an attempt whose plan has no grasp above the cut (``Policy``).
-FALLBACKS = ("none", "below-cut", "wider")
+FALLBACKS = ("none", "below-cut", "wider", "look-again")
 #: The ``"wider"`` policy's second look: four times the seeds, four times the candidates kept
 #: for the collision check and up to four cells per seed. A plan's budget is sized for speed,
 #: and where every candidate collided (most attempts without a grasp: docs/experiments.md,
@@ -104,7 +104,10 @@ class Policy:
     with ``min_score`` 0; the trial is recorded like any other and marked ``fallback``),
     ``"wider"`` plans again with a wider search (``WIDER_SEARCH``) and executes its best grasp
     above the cut or, with none, its best one below (marked ``fallback``); either way the
-    attempt is marked ``wider``.
+    attempt is marked ``wider``. ``"look-again"``: where the image border cuts an object
+    (``second_look``), a second look with the camera moved over it (a wrist camera's move),
+    then as ``"wider"`` on that cloud (marked ``wider``); where it cuts none, as
+    ``"below-cut"``.
 
     ``plan_options``: further plan options ((name, value) pairs of
     ``planning.options.PlanOptions``, e.g. a ranking term's scale) for every plan of the
@@ -442,6 +445,20 @@ def _attempt(
         # and its trial is the data the model lacks there
         result, fallback = planner.plan(cloud.points, min_score=0.0, **plan), True
         g = result.grasps
+    elif len(g) == 0 and policy.fallback == "look-again" and policy.mode == "exploit":
+        pose = second_look(cloud.points, cloud.camera_pose)
+        if pose is None:  # nothing cut by the border: the best grasp below the cut
+            result, fallback = planner.plan(cloud.points, min_score=0.0, **plan), True
+            g = result.grasps
+        else:
+            scene = _live_scene(world, live)
+            scene = replace(scene, camera=replace(scene.camera, pose=pose))
+            cloud = scene.render(np.random.default_rng(_sub_seed(scene_seed, k, 5)))
+            again = {**plan, "camera_pose": cloud.camera_pose, "fallback": 1}
+            result, wider = planner.plan(cloud.points, min_score=policy.min_score, **again), True
+            g = result.grasps
+            if len(g) == 0 and result.fallback is not None and len(result.fallback):
+                g, fallback = result.fallback, True
     elif len(g) == 0 and policy.fallback == "wider" and policy.mode == "exploit":
         # one more plan, searching wider: its grasps above the cut, else its best below it
         wide = {**plan, **WIDER_SEARCH, "fallback": 1}
@@ -500,6 +517,37 @@ def _attempt(
         trial_wall_s=float(res.wall_time),
         **timing,
     )
+
+
+def second_look(points: np.ndarray, camera_pose: np.ndarray) -> np.ndarray | None:
+    """(4,4) camera-to-world pose for a second look, or None: the camera moved parallel to the
+    table so that its optical axis meets the object points the image border cuts (the
+    observed points above the support plane within ``VIEW_EDGE_BAND`` of the view's edge;
+    their mean), the way a wrist camera can look again; None when the border cuts no object.
+
+    points: (N,3) the cloud, camera frame (m); camera_pose: (4,4) camera to world."""
+    from multigrasp.planning.collision import VIEW_EDGE_BAND
+    from multigrasp.planning.preprocess import inside_view, object_points_mask, preprocess
+
+    scene = preprocess(points, camera_pose=camera_pose)
+    if scene.view is None:
+        return None
+    obj = scene.points[object_points_mask(scene)]
+    cut = obj[inside_view(scene.view, obj) < VIEW_EDGE_BAND] if len(obj) else obj
+    if len(cut) < MIN_CUT_POINTS:
+        return None
+    target = camera_pose[:3, :3] @ cut.mean(axis=0).astype(np.float64) + camera_pose[:3, 3]
+    eye, axis = camera_pose[:3, 3], camera_pose[:3, 2]
+    if abs(axis[2]) < 1e-6:
+        return None
+    hit = eye + axis * (target[2] - eye[2]) / axis[2]  # where the axis is at the target's height
+    pose = np.array(camera_pose, np.float64)
+    pose[:2, 3] += (target - hit)[:2]
+    return pose
+
+
+#: Cut voxels (5 mm) below which a second look is not worth it: speckle at the edge.
+MIN_CUT_POINTS = 4
 
 
 #: The planner stage whose survivors ran out, from a plan's ``counts``.

@@ -361,3 +361,40 @@ def test_plan_options_reach_every_plan_and_bad_ones_are_refused(monkeypatch, cap
     assert calls[-1]["contact_check"] is False
     assert main([*args, "--plan-option", "contact_check"]) == 2
     assert "NAME=VALUE" in capsys.readouterr().err
+
+
+def _cloud_with_box(x0: float) -> np.ndarray:
+    """Camera-frame cloud: a table 0.6 m away filling the view (tangents ±0.5) and the top
+    of a 5 cm box whose x (camera frame) spans x0 .. x0 + 0.035."""
+    u, v = np.meshgrid(np.linspace(-0.5, 0.5, 300), np.linspace(-0.5, 0.5, 300))
+    table = np.stack([0.6 * u.ravel(), 0.6 * v.ravel(), np.full(u.size, 0.6)], 1)
+    x, y = np.meshgrid(np.linspace(x0, x0 + 0.035, 30), np.linspace(-0.03, 0.03, 40))
+    top = np.stack([x.ravel(), y.ravel(), np.full(x.size, 0.55)], 1)
+    return np.concatenate([table, top]).astype(np.float32)
+
+
+def test_second_look_moves_the_camera_over_the_object_the_border_cuts():
+    from multigrasp.sim.camera import look_at
+    from multigrasp.sim.clearing import second_look
+
+    pose = look_at((0.02, -0.01, 0.6), (0.02, -0.01, 0.0), up=(0.0, 1.0, 0.0))
+    assert second_look(_cloud_with_box(-0.02), pose) is None  # in the middle: nothing cut
+    cloud = _cloud_with_box(0.24)  # reaches the right edge (tangent 0.5 at 0.55 m)
+    moved = second_look(cloud, pose)
+    assert moved is not None
+    np.testing.assert_allclose(moved[:3, :3], pose[:3, :3])  # the same view direction
+    assert moved[2, 3] == pytest.approx(pose[2, 3])  # at the same height, moved sideways
+    edge = cloud[(cloud[:, 2] < 0.58) & (cloud[:, 0] > 0.25)].mean(axis=0)
+    world = pose[:3, :3] @ edge + pose[:3, 3]
+    seen = np.linalg.inv(moved) @ np.append(world, 1.0)  # the cut part, from the new pose
+    assert np.hypot(seen[0], seen[1]) < 0.02  # near the new optical axis
+
+
+def test_look_again_executes_from_below_the_cut_and_reports_it():
+    """With a cut nothing passes (min_score 1), every executed trial comes from below the cut,
+    from a second look where the border cut an object, else from the first cloud."""
+    from multigrasp.sim.bench import bench
+
+    r = bench("model", scenes=2, seed=SEED, workers=1, min_score=1.0, fallback="look-again")
+    assert r["fallback"] == "look-again" and r["trials"] >= 1
+    assert r["fallback_trials"] == r["trials"] and r["wider_trials"] <= r["trials"]
