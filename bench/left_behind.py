@@ -190,7 +190,7 @@ def single_object_funnel(category: str, seeds: range, weights: str | None = None
                 if mode.endswith("no table"):
                     cs.plane = None
                 if mode.endswith("no points"):
-                    cs.tree = None
+                    cs.by_x = None
                 return cs
 
             collision.build_collision_scene = patched

@@ -168,7 +168,7 @@ def _add_sim_commands(sub) -> None:
         default="none",
         metavar="POLICY",
         help="when no grasp passes the confidence cut: 'none' (execute nothing), 'below-cut' "
-        "(execute the best collision-free grasp below it; its trial is marked as a fallback) or "
+        "(execute the best collision-free grasp below it; its trial is marked as a fallback), "
         "'wider' (plan again with 4x the seeds and candidates, then the same) or 'look-again' "
         "(where the image border cuts an object, plan again from a camera moved over it)",
     )

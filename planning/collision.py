@@ -51,17 +51,18 @@ VIEW_EDGE_BAND = 0.01
 #: Covers from which ``covers_collide`` splits its point test over two threads.
 SPLIT_COVERS = 64
 
+
 @dataclass
 class CollisionScene:
     """What the checks query, built once per request."""
 
     points: np.ndarray  # (N,3) float32 voxel points that are obstacles (support plane excluded)
-    tree: cKDTree | None  # over `points`, None when there are none
+    # `points` as ``sweep.by_x`` sorts them for the point tests; None: no point test
+    by_x: tuple[np.ndarray, np.ndarray] | None
     plane: np.ndarray | None  # (4,) support plane, normal toward the camera
     plane_clearance: float  # the hand must stay this far above the plane (m)
     scene: SceneCloud
     view_edge: cKDTree | None = None  # over obstacle points on the view border; None: none
-    by_x: tuple[np.ndarray, np.ndarray] | None = None  # `points` as ``sweep.by_x`` sorts them
 
 
 def build_collision_scene(scene: SceneCloud, plane_clearance: float = 0.004) -> CollisionScene:
@@ -70,12 +71,11 @@ def build_collision_scene(scene: SceneCloud, plane_clearance: float = 0.004) -> 
     Plane inliers are left to the analytic plane test; everything else observed is an obstacle.
     """
     pts = scene.points[~scene.on_plane] if scene.plane is not None else scene.points
-    tree = cKDTree(pts) if len(pts) else None
     edge = None
     if scene.view is not None and len(pts):
         cut = pts[inside_view(scene.view, pts) < VIEW_EDGE_BAND]
         edge = cKDTree(cut) if len(cut) else None
-    return CollisionScene(pts, tree, scene.plane, plane_clearance, scene, edge, by_x(pts))
+    return CollisionScene(pts, by_x(pts), scene.plane, plane_clearance, scene, edge)
 
 
 def unseen_fingers(
@@ -125,7 +125,7 @@ def covers_collide(
         steps = centers[:, None] if shifts is None else centers[:, None] + shifts[:, :, None]
         h = steps @ cs.plane[:3].astype(np.float32) + np.float32(cs.plane[3])  # (K,T,S)
         hit = (h < radii + cs.plane_clearance).any(axis=(1, 2))
-    if cs.by_x is None or not len(cs.points) or hit.all():
+    if cs.by_x is None or hit.all():
         return hit
     alive = np.flatnonzero(~hit)
     # every other cover on a background thread (the kernel holds no GIL): the two halves

@@ -80,10 +80,6 @@ class SceneCloud:
     view: np.ndarray | None = None  # (4,) the camera's view, ``view_bounds``; None: unknown
     _csr: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
-    def raw_points_in_voxels(self, voxel_index: np.ndarray) -> np.ndarray:
-        """(R',3) raw points of the given voxels: the observed points an exact check must see."""
-        return self.raw_points[self.raw_indices_in_voxels(voxel_index)]
-
     def raw_indices_in_voxels(self, voxel_index: np.ndarray) -> np.ndarray:
         """(R',) int64 indices into ``raw_points`` of the raw points of the given voxels."""
         order, starts = self.raw_order()

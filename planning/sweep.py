@@ -1,13 +1,18 @@
-"""The raw points an exact check must test: those inside a hand's sphere cover at some step
-of its approach (``collision.verify_one``), found in one compiled pass that holds no GIL.
+"""Sphere covers against observed points, compiled (numba) and holding no GIL: whether a
+hand's cover, at one pose or swept along its approach, holds an obstacle voxel
+(``sweeps_hit``: the final-pose and corridor checks of ``collision.covers_collide``), and
+which raw points an exact check must test (``points_in_sweep``: ``collision.verify_one``).
 
 A sphere (c, r) moved by the shifts t·s (t in [0, 1], s the last shift) sweeps the capsule of
 radius r around the segment c → c + s, so a point outside every capsule is outside the cover
-at every step. The voxel centroids are culled by the sweep's bounding box and then by the
+at every step; runs of ``GROUP`` spheres are bounded in turn, so a point outside a run's
+capsule skips its members. ``sweeps_hit`` looks per run only at the points in the x range of
+its capsule (the points sorted along x once per scene, ``by_x``) and stops at the first one
+inside. ``points_in_sweep`` culls the voxel centroids by the sweep's bounding box and the
 capsules grown by a voxel's reach (a raw point lies within one voxel diagonal of its voxel's
-centroid); the raw points of the voxels left, above the support plane's keep-out, by the
-capsules and then by each step's spheres. The result is exactly the set of raw points inside
-some step's sphere, what the KD-tree queries it replaces returned; only the order differs.
+centroid), then the raw points of the voxels left, above the support plane's keep-out, by the
+capsules and each step's spheres: exactly the set of raw points inside some step's sphere
+that the KD-tree queries it replaced returned; only the order differs.
 
 All arrays are in the cloud frame, metres.
 """

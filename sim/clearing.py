@@ -440,32 +440,27 @@ def _attempt(
     result = planner.plan(cloud.points, min_score=policy.min_score, **plan)
     g = result.grasps
     fallback, wider, why = False, False, no_grasp_stage(result.counts) if len(g) == 0 else ""
-    if len(g) == 0 and policy.fallback == "below-cut" and policy.mode == "exploit":
-        # nothing passed the cut: the best grasp below it is still the model's best guess,
-        # and its trial is the data the model lacks there
-        result, fallback = planner.plan(cloud.points, min_score=0.0, **plan), True
-        g = result.grasps
-    elif len(g) == 0 and policy.fallback == "look-again" and policy.mode == "exploit":
-        pose = second_look(cloud.points, cloud.camera_pose)
-        if pose is None:  # nothing cut by the border: the best grasp below the cut
-            result, fallback = planner.plan(cloud.points, min_score=0.0, **plan), True
-            g = result.grasps
-        else:
-            scene = _live_scene(world, live)
-            scene = replace(scene, camera=replace(scene.camera, pose=pose))
-            cloud = scene.render(np.random.default_rng(_sub_seed(scene_seed, k, 5)))
-            again = {**plan, "camera_pose": cloud.camera_pose, "fallback": 1}
+    if len(g) == 0 and policy.fallback != "none" and policy.mode == "exploit":
+        look = policy.fallback == "look-again"
+        pose = second_look(cloud.points, cloud.camera_pose) if look else None
+        if policy.fallback == "wider" or pose is not None:
+            # one more plan, searching wider or from the camera moved over the object the
+            # border cuts: its grasps above the cut, else its best below it
+            if pose is not None:
+                scene = _live_scene(world, live)
+                scene = replace(scene, camera=replace(scene.camera, pose=pose))
+                cloud = scene.render(np.random.default_rng(_sub_seed(scene_seed, k, 5)))
+            extra = WIDER_SEARCH if pose is None else {"camera_pose": cloud.camera_pose}
+            again = {**plan, **extra, "fallback": 1}
             result, wider = planner.plan(cloud.points, min_score=policy.min_score, **again), True
             g = result.grasps
             if len(g) == 0 and result.fallback is not None and len(result.fallback):
                 g, fallback = result.fallback, True
-    elif len(g) == 0 and policy.fallback == "wider" and policy.mode == "exploit":
-        # one more plan, searching wider: its grasps above the cut, else its best below it
-        wide = {**plan, **WIDER_SEARCH, "fallback": 1}
-        result, wider = planner.plan(cloud.points, min_score=policy.min_score, **wide), True
-        g = result.grasps
-        if len(g) == 0 and result.fallback is not None and len(result.fallback):
-            g, fallback = result.fallback, True
+        else:  # below-cut, or look-again with nothing cut by the border
+            # nothing passed the cut: the best grasp below it is still the model's best
+            # guess, and its trial is the data the model lacks there
+            result, fallback = planner.plan(cloud.points, min_score=0.0, **plan), True
+            g = result.grasps
     t2 = time.perf_counter()
     plate.ranking = result.models["ranking"] or ""
     timing = {
@@ -519,6 +514,10 @@ def _attempt(
     )
 
 
+#: Cut voxels (5 mm) below which a second look is not worth it: speckle at the edge.
+MIN_CUT_POINTS = 4
+
+
 def second_look(points: np.ndarray, camera_pose: np.ndarray) -> np.ndarray | None:
     """(4,4) camera-to-world pose for a second look, or None: the camera moved parallel to the
     table so that its optical axis meets the object points the image border cuts (the
@@ -544,10 +543,6 @@ def second_look(points: np.ndarray, camera_pose: np.ndarray) -> np.ndarray | Non
     pose = np.array(camera_pose, np.float64)
     pose[:2, 3] += (target - hit)[:2]
     return pose
-
-
-#: Cut voxels (5 mm) below which a second look is not worth it: speckle at the edge.
-MIN_CUT_POINTS = 4
 
 
 #: The planner stage whose survivors ran out, from a plan's ``counts``.
