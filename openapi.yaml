@@ -1071,6 +1071,35 @@ components:
       - status
       - version
       title: Health
+    LookAgainOut:
+      properties:
+        frame:
+          type: string
+          enum:
+          - camera
+          - world
+          title: Frame
+        position:
+          items:
+            type: number
+          type: array
+          maxItems: 3
+          minItems: 3
+          title: Position
+          description: 'mean of the object points the image border cuts (m, in frame): move a wrist camera
+            parallel to the table until its optical axis meets it, and plan again'
+        cut_points:
+          type: integer
+          minimum: 1.0
+          title: Cut Points
+          description: object voxels (5 mm) on the image border
+      type: object
+      required:
+      - frame
+      - position
+      - cut_points
+      title: LookAgainOut
+      description: Where a second view should look, for an empty answer (docs/api.md, "Plan response").
     ModelsInfo:
       properties:
         representation:
@@ -1538,6 +1567,12 @@ components:
           title: Fallback Grasps
           description: 'with the request option fallback: N, up to N collision-free grasps from below
             the confidence cut (never in grasps); empty otherwise'
+        look_again:
+          anyOf:
+          - $ref: '#/components/schemas/LookAgainOut'
+          - type: 'null'
+          description: 'for an empty answer where the image border cuts an object: where a second view
+            (a camera that can move) should look; null otherwise'
         diagnostics:
           items:
             $ref: '#/components/schemas/Diagnostic'

@@ -7,6 +7,12 @@ on held-out plates (the builtin procedural set with a seed used nowhere in devel
 the trial ids of the summary back from the store (SQLite), and stops the service.
 
     python bench/cell_run.py --plates 30 --seed 2026
+
+With ``--run CONFIG=POLICY`` (repeatable) it compares cells and plate policies instead, one
+row per run, in the ``cell_run_plate_policies`` section:
+
+    python bench/cell_run.py --plates 30 --seed 2026 --run sim --run sim=below-cut \
+        --run sim-wrist --run sim-wrist=below-cut --run sim-wrist=look-again
 """
 
 from __future__ import annotations
@@ -40,14 +46,9 @@ def _wait_ready(url: str, timeout: float = 120.0) -> None:
     raise RuntimeError(f"the service at {url} did not become ready")
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--plates", type=int, default=30)
-    ap.add_argument("--seed", type=int, default=2026)
-    ap.add_argument("--objects", default="builtin")
-    ap.add_argument("--port", type=int, default=8093)
-    args = ap.parse_args()
-
+def _serve_and_run(args, config: str = "sim", policy: str = "none") -> dict:
+    """One ``cell run`` through a fresh service and trial store: the summary ``r``, the
+    command, its wall time and what the store holds of it."""
     from multigrasp.trials import TrialStore
 
     url = f"http://127.0.0.1:{args.port}"
@@ -58,9 +59,11 @@ def main() -> None:
         try:
             _wait_ready(url)
             out = Path(tmp) / "out.json"
-            cmd = [CLI, "cell", "run", "--config", "sim", "--objects", args.objects, "--plates",
-                   str(args.plates), "--seed", str(args.seed), "--server", url, "--json",
-                   str(out), "--quiet"]  # fmt: skip
+            cmd = [CLI, "cell", "run", "--config", config, "--objects", args.objects,
+                   "--plates", str(args.plates), "--seed", str(args.seed), "--server", url,
+                   "--json", str(out), "--quiet"]  # fmt: skip
+            if policy != "none":
+                cmd += ["--plate-policy", policy]
             t0 = time.perf_counter()
             subprocess.run(cmd, check=True, cwd=ROOT)
             wall = time.perf_counter() - t0
@@ -75,6 +78,67 @@ def main() -> None:
             total = store.count()  # nothing else was stored during the run
     shown = " ".join(c if " " not in c else repr(c) for c in cmd[1:])
     shown = shown.replace(str(out), "out.json").replace("--quiet", "").strip()
+    return dict(r=r, shown=shown, wall=wall, in_store=in_store,
+                successes_stored=successes_stored, total=total)  # fmt: skip
+
+
+def _policies(args) -> None:
+    """The ``cell_run_plate_policies`` section: one row per ``--run CONFIG=POLICY``."""
+    rows = []
+    for spec in args.run:
+        config, _, policy = spec.partition("=")
+        o = _serve_and_run(args, config, policy or "none")
+        r = o["r"]
+        rows.append([config, policy or "none", r["objects_total"],
+                     f"{r['picked']}/{r['objects_total']}",
+                     round(100 * r["completion"], 1), r["cleared_plates"], r["trials"],
+                     round(100 * r["success_rate"], 1), r["no_grasp"],
+                     f"{r['fallback_successes']}/{r['fallback_trials']}",
+                     f"{r['wider_successes']}/{r['wider_trials']}",
+                     f"{o['in_store']}/{r['trials']}", round(r["picks_per_hour"]),
+                     round(r["plan_ms_median"]), round(o["wall"])])  # fmt: skip
+    body = (
+        f"`python bench/cell_run.py --plates {args.plates} --seed {args.seed} "
+        + " ".join(f"--run {s}" for s in args.run)
+        + f"`: per row `multigrasp cell run --config CONFIG --plate-policy POLICY --plates "
+        f"{args.plates} --seed {args.seed}` through a fresh service and trial store; "
+        f"{time.strftime('%Y-%m-%d')}.\n\n"
+        + table(["cell", "plate policy", "objects", "picked", "completion %", "plates cleared",
+                 "attempts", "success %", "attempts w/o grasp", "below the cut (ok/trials)",
+                 "after a second look (ok/trials)", "attempts in store", "picks/h",
+                 "plan ms median", "wall s"], rows)  # fmt: skip
+        + "\n\nHeld-out plates (the builtin procedural objects of seed "
+        f"{args.seed}, a seed used nowhere in development). `sim` has the fixed overhead "
+        "camera; `sim-wrist` the same arm and hand with the camera on the wrist, observing "
+        "from the home pose straight down from 0.62 m. Plate policies as "
+        "`GraspExecutor(plate_policy=...)` runs them: `below-cut` executes the plan's best "
+        "fallback grasp when none passes the cut; `look-again` first moves the wrist camera "
+        "over the object the image border cuts (where the arm reaches the pose) and plans "
+        "again. Picks per hour as `sim bench` counts them (simulated trial time + 2.24 s per "
+        "attempt + planning); on the cell the simulated time already holds the free-space "
+        "moves to the drop and home, so the rates are lower than `sim bench`'s: compare rows, "
+        "not tables. Wall time on a 2-core machine shared with other jobs.\n"
+    )
+    write_section(args.section, body)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--plates", type=int, default=30)
+    ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--objects", default="builtin")
+    ap.add_argument("--port", type=int, default=8093)
+    ap.add_argument("--run", action="append", default=[], metavar="CONFIG=POLICY",
+                    help="compare cells and plate policies (repeatable): one row each, in "
+                    "--section instead of cell_run")  # fmt: skip
+    ap.add_argument("--section", default="cell_run_plate_policies")
+    args = ap.parse_args()
+    if args.run:
+        _policies(args)
+        return
+    o = _serve_and_run(args)
+    r, wall, shown = o["r"], o["wall"], o["shown"]
+    in_store, successes_stored, total = o["in_store"], o["successes_stored"], o["total"]
     rows = [[r["scenes"], r["objects_total"], r["trials"], r["successes"],
              round(100 * r["success_rate"], 1), f"{r['picked']}/{r['objects_total']}",
              r["no_grasp"], f"{in_store}/{r['trials']}", successes_stored,

@@ -91,7 +91,8 @@ class GraspSet:
     translation (K,3) m; hand_pose, pregrasp (K,4,4), in ``frame``; representation (K,A,D,2)
     float32. ``diagnostics``: the response's ``[{code, message, count?}]`` (why it is empty).
     ``fallback``: the response's ``fallback_grasps`` (below the confidence cut, asked for with
-    ``fallback=N``) as a GraspSet, or None.
+    ``fallback=N``) as a GraspSet, or None. ``look_again``: (3,) m in ``frame``, where a second
+    view should look (an empty answer where the image border cuts an object), or None.
     ``grasps[i]`` / iteration give typed :class:`Grasp`.
     """
 
@@ -113,6 +114,7 @@ class GraspSet:
         self.frame = frame
         self.diagnostics = [dict(d) for d in diagnostics or ()]
         self.fallback: GraspSet | None = None
+        self.look_again: np.ndarray | None = None
         g = self._grasps
         self.score = np.array([x.score for x in g], np.float64)
         self.antipodal_score = np.array([x.antipodal_score for x in g], np.float64)
@@ -150,6 +152,9 @@ class GraspSet:
         out.fallback = (
             cls(below, hand, rid, out.timing_ms, out.models, out.frame) if below else None
         )
+        look = body.get("look_again")
+        if look:
+            out.look_again = np.asarray(look["position"], np.float64)
         return out
 
     def __len__(self) -> int:

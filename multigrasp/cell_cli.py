@@ -4,7 +4,9 @@
 ``cell run --config sim --objects DIR --plates N --seed S --server URL --json OUT`` clears
 simulated plates through the running service (``sim.cell_run``); on a real cell
 ``cell run --config FILE --server URL --picks N`` runs N pick cycles, asking before the first
-motion unless ``--yes``; ``--dry-run`` plans and prints every motion without sending any.
+motion unless ``--yes``; ``--dry-run`` plans and prints every motion without sending any;
+``--plate-policy`` says what a cycle does when no grasp passes the confidence cut
+(``executor.PLATE_POLICIES``).
 """
 
 from __future__ import annotations
@@ -30,6 +32,13 @@ def register(sub) -> None:
     run.add_argument("--seed", type=int, default=0, help="sim: run seed (plates, noise)")
     run.add_argument("--picks", type=int, default=None, help="real cell: pick cycles to run")
     run.add_argument("--top-k", type=int, default=5, help="grasps asked for per plan")
+    # checked in _cmd_run against executor.PLATE_POLICIES: the SDK (httpx) is not imported to
+    # build the parser, so every other command runs without it
+    run.add_argument("--plate-policy", default="none", metavar="POLICY",
+                     help="when no grasp passes the confidence cut: none (stop there), below-cut "
+                     "(the best grasp below it), look-again (a wrist camera looks again where "
+                     "the image border cuts an object, then as below-cut); "
+                     "docs/robots.md")  # fmt: skip
     run.add_argument("--dry-run", action="store_true", help="print motions, send none")
     run.add_argument("--yes", action="store_true", help="no confirmation before moving")
     run.add_argument("--json", default=None, metavar="OUT", help="write the summary here")
@@ -90,7 +99,10 @@ def _load(spec: str):
 def _cmd_run(args) -> int:
     from multigrasp.client import GraspClient
     from multigrasp.client.robots.errors import RobotError
+    from multigrasp.client.robots.executor import PLATE_POLICIES
 
+    if args.plate_policy not in PLATE_POLICIES:
+        return _err(f"--plate-policy must be one of {', '.join(PLATE_POLICIES)}")
     try:
         cfg = _load(args.config)
     except RobotError as exc:
@@ -110,7 +122,8 @@ def _cmd_run(args) -> int:
 
             try:
                 summary = run_sim_cell(cfg, client, args.objects or "builtin", args.plates,
-                                       args.seed, dry_run=args.dry_run, log=log)  # fmt: skip
+                                       args.seed, plate_policy=args.plate_policy,
+                                       dry_run=args.dry_run, log=log)  # fmt: skip
             except (ValueError, RobotError) as exc:
                 return _err(str(exc))
             _print_summary(summary)
@@ -121,7 +134,7 @@ def _cmd_run(args) -> int:
                 return _err("a real cell needs --picks N (>= 1)")
             try:
                 summary = _run_real(cfg, client, args, log)
-            except RobotError as exc:
+            except (ValueError, RobotError) as exc:
                 return _err(str(exc))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
@@ -148,7 +161,8 @@ def _run_real(cfg, client, args, log) -> dict:
     results = []
     try:
         ex = GraspExecutor(cell, client, source="real", dry_run=args.dry_run, confirm=confirm,
-                           top_k=args.top_k, log=log)  # fmt: skip
+                           top_k=args.top_k, plate_policy=args.plate_policy,
+                           log=log)  # fmt: skip
         ex.go_home()
         for k in range(args.picks):
             try:
@@ -170,6 +184,9 @@ def _run_real(cfg, client, args, log) -> dict:
         "successes": succ,
         "success_rate": succ / len(done) if done else 0.0,
         "reasons": dict(Counter(r.reason for r in results)),
+        "plate_policy": args.plate_policy,
+        "below_cut_trials": sum(r.below_cut for r in done),
+        "second_looks": sum(r.looked_again for r in results),
         "trial_ids": [r.trial_id for r in done if r.trial_id],
         "dry_run": bool(args.dry_run),
     }

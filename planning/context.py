@@ -70,6 +70,8 @@ class PlanContext:
     num_candidates: int = 0  # candidates that went to collision checking, both passes
     # --- fallback: collision-free grasps from below the cut (options.fallback > 0), best first
     fallback: GraspArray | None = None
+    # --- look_again: an empty answer's cut object points (mean (3,), cloud frame; then frame)
+    look_again: np.ndarray | None = None
     # --- the pipeline: ms per stage; counts behind the diagnostics; notes for the response
     timing: dict[str, float] = field(default_factory=dict)
     counts: dict[str, Any] = field(default_factory=dict)

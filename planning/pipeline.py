@@ -7,7 +7,7 @@ holds one entry per stage name, plus ``total``). Exploit and explore are two lis
 * exploit: preprocess → seeds → representation → decision (model or antipodal prior, with
   the antipodal floor) → ranking (lever-arm and antipodal weights, confidence cut) →
   candidates (thumb side) → collision (unseen space) → verification (corridor, NMS, contact
-  check, exact check) → second_pass → contacts → frame
+  check, exact check) → second_pass → fallback → contacts → look_again → frame
 * explore (the paper's data-collection policy): the same without any ranking term.
 
 Without the collision check, ``nms`` replaces collision, verification and second_pass. A
@@ -47,6 +47,7 @@ from multigrasp.planning.stages.contacts import ContactWidth
 from multigrasp.planning.stages.decision import Decide, Explore
 from multigrasp.planning.stages.fallback import Fallback
 from multigrasp.planning.stages.frame import ToFrame
+from multigrasp.planning.stages.look_again import LookAgain
 from multigrasp.planning.stages.nms import NMS
 from multigrasp.planning.stages.preprocess import Preprocess
 from multigrasp.planning.stages.ranking import Rank
@@ -70,11 +71,11 @@ def exploit_stages(collision_check: bool = True, prune: bool = True) -> list[Sta
         Candidates(),
     ]
     if not collision_check:
-        return [*head, NMS(), ContactWidth(), ToFrame()]
+        return [*head, NMS(), ContactWidth(), LookAgain(), ToFrame()]
     collide, verify = Collide(), Verify()
     tail = [collide, verify, SecondPass(head[-1], collide, verify)]
     below = Fallback(lambda: [Candidates(), Collide(), Verify(), ContactWidth(), ToFrame()])
-    return [*head, *tail, below, ContactWidth(), ToFrame()]
+    return [*head, *tail, below, ContactWidth(), LookAgain(), ToFrame()]
 
 
 def explore_stages(collision_check: bool = True) -> list[Stage]:
@@ -82,8 +83,8 @@ def explore_stages(collision_check: bool = True) -> list[Stage]:
     taken): no floor, weights, cut, thumb turn, unseen-space or contact check, second pass."""
     head: list[Stage] = [Preprocess(), Seeds(), Represent(), Explore(), Candidates(turn=None)]
     if not collision_check:
-        return [*head, NMS(), ContactWidth(), ToFrame()]
-    return [*head, Collide(checks=()), Verify(checks=()), ContactWidth(), ToFrame()]
+        return [*head, NMS(), ContactWidth(), LookAgain(), ToFrame()]
+    return [*head, Collide(checks=()), Verify(checks=()), ContactWidth(), LookAgain(), ToFrame()]
 
 
 #: mode -> (collision_check -> stage list); what ``Planner`` runs unless given its own.
@@ -110,6 +111,9 @@ class PlanResult:
     notes: list[str] = field(default_factory=list)
     #: collision-free grasps from below the confidence cut (``fallback`` > 0), best first
     fallback: GraspArray | None = None
+    #: (3,) where a second view should look, in ``frame``: the mean of the object points the
+    #: image border cuts, for an empty answer (``stages.look_again``); None otherwise
+    look_again: np.ndarray | None = None
 
 
 class Planner:
@@ -234,6 +238,7 @@ class Planner:
             options=ctx.options,
             notes=list(ctx.notes),
             fallback=ctx.fallback,
+            look_again=ctx.look_again,
         )
 
     def models(self, ctx: PlanContext) -> dict[str, str | None]:

@@ -90,7 +90,8 @@ def grasp_dict(
 
 def plan_response(result: PlanResult, include_geometry: bool = False) -> dict:
     """The JSON-ready body: request_id, hand, frame, grasps, fallback_grasps (empty unless the
-    request asked for them), diagnostics, timing_ms, models."""
+    request asked for them), look_again (null unless the answer is empty and the image border
+    cuts an object), diagnostics, timing_ms, models."""
     g, hand, frame = result.grasps, result.hand, result.frame
     prim = posed_primitives(hand, g.q_preshape, g.wrist) if include_geometry and len(g) else None
     grasps = [grasp_dict(hand, g, k, prim, frame) for k in range(len(g))]
@@ -107,9 +108,21 @@ def plan_response(result: PlanResult, include_geometry: bool = False) -> dict:
         "frame": frame,
         "grasps": grasps,
         "fallback_grasps": fallback,
+        "look_again": _look_again(result),
         "diagnostics": diagnostics(result),
         "timing_ms": {k: round(v, 3) for k, v in result.timing_ms.items()},
         "models": result.models,
+    }
+
+
+def _look_again(result: PlanResult) -> dict | None:
+    """``{frame, position, cut_points}``: where a second view should look, or None."""
+    if result.look_again is None:
+        return None
+    return {
+        "frame": result.frame,
+        "position": np.round(np.asarray(result.look_again, np.float64), 6).tolist(),
+        "cut_points": int(result.counts.get("border_cut_points", 0)),
     }
 
 
@@ -216,6 +229,11 @@ def _funnel(result: PlanResult) -> list[dict]:
         ("contact_check_removed", "failed the contact check on the raw points"),
         ("verification_removed", "failed the exact collision check"),
         ("fallback_grasps", "collision-free grasps from below the cut are in fallback_grasps"),
+        (
+            "border_cut_points",
+            "object points lie on the image border, which cuts an object there: a camera that "
+            "can move sees it whole from a view centred on look_again",
+        ),
     ]
     for key, words in rows:
         if key in c:

@@ -291,6 +291,18 @@ class FallbackGraspOut(GraspOut):
     below_cut: Literal[True] = Field(description="always true: the ranking predicts a failure")
 
 
+class LookAgainOut(BaseModel):
+    """Where a second view should look, for an empty answer (docs/api.md, "Plan response")."""
+
+    frame: Literal["camera", "world"]
+    position: list[float] = Field(
+        min_length=3, max_length=3,
+        description="mean of the object points the image border cuts (m, in frame): move a "
+        "wrist camera parallel to the table until its optical axis meets it, and plan again",
+    )  # fmt: skip
+    cut_points: int = Field(ge=1, description="object voxels (5 mm) on the image border")
+
+
 class PlanResponse(BaseModel):
     """The body of ``POST /v1/grasps``, identical to ``multigrasp plan --json``."""
 
@@ -301,6 +313,11 @@ class PlanResponse(BaseModel):
     fallback_grasps: list[FallbackGraspOut] = Field(
         description="with the request option fallback: N, up to N collision-free grasps from "
         "below the confidence cut (never in grasps); empty otherwise"
+    )
+    look_again: LookAgainOut | None = Field(
+        None,
+        description="for an empty answer where the image border cuts an object: where a "
+        "second view (a camera that can move) should look; null otherwise",
     )
     diagnostics: list[Diagnostic] = Field(
         description="why the answer is what it is; never empty when grasps is empty"

@@ -15,8 +15,9 @@ unchanged against the simulator (``multigrasp cell run --config sim``):
 * ``SimHand``: the hand's torque-limited finger servos in Inspire device units: targets ramp at
   the commanded speeds, FORCE_SET scales each actuator's torque limit, and STATUS is derived
   from the servo state (moving, reached, stopped by force), as the real hand reports it.
-* ``SimCamera``: the overhead depth camera at the cell's camera → base transform, rendered with
-  the simulator's D415-like noise (``sim.camera``), points in the camera's optical frame.
+* ``SimCamera``: the depth camera at the cell's camera → base transform (``mount: stand``) or
+  riding on the flange (``mount: wrist``, ``transforms.camera_to_flange``), rendered with the
+  simulator's D415-like noise (``sim.camera``), points in the camera's optical frame.
 
 The clock is the simulator's: ``SimCell.sleep(dt)`` steps the physics, so the executor's timeouts
 and polling run in simulated seconds. Metres, radians, seconds.
@@ -420,7 +421,7 @@ class SimHand:
 
 
 class SimCamera:
-    """The overhead camera at the cell's camera → base transform."""
+    """The cell's camera: fixed (stand) or where the arm's flange puts it (wrist)."""
 
     def __init__(self, cell: SimCell):
         self.cell = cell
@@ -433,7 +434,9 @@ class SimCamera:
         live = np.flatnonzero(~w.removed)
         poses = w.object_poses()
         s = w.scene
-        cam_world = cell.world_pose(cell.config.camera_pose())
+        cfg = cell.config
+        flange = cell.arm.flange_pose() if cfg.camera.mount == "wrist" else None
+        cam_world = cell.world_pose(cfg.camera_pose(flange))
         cam = DepthCamera(pose=cam_world, **SIM_STREAM)
         scene = Scene([s.objects[i] for i in live], [poses[i] for i in live], s.table, cam, s.seed)
         cloud = scene.render(np.random.default_rng(cell.rng.integers(2**32)))

@@ -43,10 +43,14 @@ def run_sim_cell(
     *,
     max_failures: int = MAX_FAILURES,
     plan_options: dict | None = None,
+    plate_policy: str = "none",
     dry_run: bool = False,
     log=None,
 ) -> dict:
-    """Clear ``plates`` plates of run ``seed``; the summary dict (see the module docstring)."""
+    """Clear ``plates`` plates of run ``seed``; the summary dict (see the module docstring).
+    ``plate_policy``: the executor's (``executor.PLATE_POLICIES``); its below-cut grasps count
+    as ``fallback`` trials, its second looks as ``wider`` attempts, as ``sim bench`` counts
+    them."""
     log = log or (lambda s: None)
     src = ObjectSource(objects)
     pool = src.load()
@@ -64,7 +68,8 @@ def run_sim_cell(
 
     ex = GraspExecutor(cell.as_cell(), client, dry_run=dry_run, source="sim", truth=truth, top_k=5,
                        plan_options={"num_seeds": 512, **(plan_options or {})},
-                       run_id=f"s{seed}-{uuid.uuid4().hex[:6]}", log=log)  # fmt: skip
+                       plate_policy=plate_policy, run_id=f"s{seed}-{uuid.uuid4().hex[:6]}",
+                       log=log)  # fmt: skip
     done: list[Plate] = []
     recorded: list[str] = []
     judged_ok = judged_n = 0
@@ -103,7 +108,7 @@ def run_sim_cell(
             att = Attempt(
                 plate=i, attempt=k, trial=trials if res.executed else -1,
                 executed=res.executed, success=res.success, reason=res.reason,
-                target=target, held=held,
+                fallback=res.below_cut, wider=res.looked_again, target=target, held=held,
                 target_name=plate.names[target] if target >= 0 else "",
                 target_category=plate.categories[target] if target >= 0 else "",
                 score=float(res.grasp.score) if res.grasp is not None else 0.0,
@@ -131,6 +136,7 @@ def run_sim_cell(
     rankings = {getattr(client, "last_ranking", "")} - {""}
     out.update(
         cell=config.name,
+        plate_policy=plate_policy,
         ranking=",".join(sorted(rankings)) or out["ranking"],
         recorded=len(recorded),
         trial_ids=recorded,

@@ -39,6 +39,7 @@ from scipy.spatial.transform import Rotation
 from multigrasp.errors import InvalidParameterError
 from multigrasp.hands.hand import Hand, get_hand
 from multigrasp.models.features import seed_neighbourhoods
+from multigrasp.planning.look_again import look_again_pose
 from multigrasp.planning.options import PlanOptions
 from multigrasp.planning.response import empty_stage
 
@@ -105,9 +106,10 @@ class Policy:
     ``"wider"`` plans again with a wider search (``WIDER_SEARCH``) and executes its best grasp
     above the cut or, with none, its best one below (marked ``fallback``); either way the
     attempt is marked ``wider``. ``"look-again"``: where the image border cuts an object
-    (``second_look``), a second look with the camera moved over it (a wrist camera's move),
-    then as ``"wider"`` on that cloud (marked ``wider``); where it cuts none, as
-    ``"below-cut"``.
+    (the plan's ``look_again``, ``second_look``), a second look with the camera moved over
+    it (a wrist camera's move), then as ``"wider"`` on that cloud (marked ``wider``); where
+    it cuts none, as ``"below-cut"``. The robot cell's executor runs ``below-cut`` and
+    ``look-again`` the same way (``cell run --plate-policy``).
 
     ``plan_options``: further plan options ((name, value) pairs of
     ``planning.options.PlanOptions``, e.g. a ranking term's scale) for every plan of the
@@ -442,7 +444,7 @@ def _attempt(
     fallback, wider, why = False, False, no_grasp_stage(result.counts) if len(g) == 0 else ""
     if len(g) == 0 and policy.fallback != "none" and policy.mode == "exploit":
         look = policy.fallback == "look-again"
-        pose = second_look(cloud.points, cloud.camera_pose) if look else None
+        pose = second_look(result, cloud.camera_pose) if look else None
         if policy.fallback == "wider" or pose is not None:
             # one more plan, searching wider or from the camera moved over the object the
             # border cuts: its grasps above the cut, else its best below it
@@ -514,35 +516,14 @@ def _attempt(
     )
 
 
-#: Cut voxels (5 mm) below which a second look is not worth it: speckle at the edge.
-MIN_CUT_POINTS = 4
-
-
-def second_look(points: np.ndarray, camera_pose: np.ndarray) -> np.ndarray | None:
-    """(4,4) camera-to-world pose for a second look, or None: the camera moved parallel to the
-    table so that its optical axis meets the object points the image border cuts (the
-    observed points above the support plane within ``VIEW_EDGE_BAND`` of the view's edge;
-    their mean), the way a wrist camera can look again; None when the border cuts no object.
-
-    points: (N,3) the cloud, camera frame (m); camera_pose: (4,4) camera to world."""
-    from multigrasp.planning.collision import VIEW_EDGE_BAND
-    from multigrasp.planning.preprocess import inside_view, object_points_mask, preprocess
-
-    scene = preprocess(points, camera_pose=camera_pose)
-    if scene.view is None:
+def second_look(result, camera_pose: np.ndarray) -> np.ndarray | None:
+    """(4,4) camera → world pose of a second look at the object the image border cuts (the
+    plan's ``look_again``, camera frame), the camera moved parallel to the table as a wrist
+    camera can (``look_again.look_again_pose``); None when the plan has none."""
+    if result.look_again is None:
         return None
-    obj = scene.points[object_points_mask(scene)]
-    cut = obj[inside_view(scene.view, obj) < VIEW_EDGE_BAND] if len(obj) else obj
-    if len(cut) < MIN_CUT_POINTS:
-        return None
-    target = camera_pose[:3, :3] @ cut.mean(axis=0).astype(np.float64) + camera_pose[:3, 3]
-    eye, axis = camera_pose[:3, 3], camera_pose[:3, 2]
-    if abs(axis[2]) < 1e-6:
-        return None
-    hit = eye + axis * (target[2] - eye[2]) / axis[2]  # where the axis is at the target's height
-    pose = np.array(camera_pose, np.float64)
-    pose[:2, 3] += (target - hit)[:2]
-    return pose
+    target = camera_pose[:3, :3] @ result.look_again + camera_pose[:3, 3]
+    return look_again_pose(camera_pose, target)
 
 
 #: The planner stage whose survivors ran out, from a plan's ``counts``.

@@ -19,6 +19,9 @@ def test_run_rejects_bad_arguments(capsys):
     assert main(["cell", "run", "--config", "sim", "--plates", "1",
                  "--server", "http://127.0.0.1:9"]) == 2  # fmt: skip
     assert "not ready" in capsys.readouterr().err
+    assert main(["cell", "run", "--config", "sim", "--plates", "1", "--plate-policy", "push",
+                 "--server", "http://127.0.0.1:9"]) == 2  # fmt: skip
+    assert "below-cut, look-again" in capsys.readouterr().err
 
 
 def test_check_prints_the_simulated_devices(capsys):
@@ -55,3 +58,24 @@ def test_calibrate_writes_camera_to_base(tmp_path, capsys):
     assert "residual" in capsys.readouterr().out
     got = load_cell(cell).transforms.camera_to_base.matrix4()
     assert np.allclose(got, X, atol=1e-4)
+
+
+def test_run_takes_a_plate_policy_through_the_service(tmp_path, capsys):
+    """``cell run --plate-policy``: look-again is refused on a fixed camera, and runs on the
+    wrist-camera cell through the HTTP service, its counts in the summary."""
+    pytest.importorskip("mujoco")
+    from live import live_service
+
+    from multigrasp.service.settings import Settings
+
+    with live_service(Settings(data_dir=tmp_path / "data", pool_size=1)) as url:
+        base = ["cell", "run", "--plates", "1", "--seed", "25", "--server", url, "--quiet"]
+        assert main([*base, "--config", "sim", "--plate-policy", "look-again"]) == 2
+        assert "wrist camera" in capsys.readouterr().err
+        out = tmp_path / "run.json"
+        args = [*base, "--config", "sim-wrist", "--plate-policy", "look-again", "--json", str(out)]
+        assert main(args) == 0
+    r = json.loads(out.read_text())
+    assert r["plate_policy"] == "look-again" and r["cell"] == "sim-wrist"
+    assert r["objects_total"] == 2 and r["trials"] + r["no_grasp"] >= 1
+    assert r["fallback_trials"] <= r["trials"] and r["wider_trials"] <= r["trials"]

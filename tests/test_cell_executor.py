@@ -158,3 +158,84 @@ def test_declined_confirmation_moves_nothing(sim, planner):
     with pytest.raises(RobotError, match="declined"):
         ex.go_home()
     assert asked and "home" in asked[0] and sim.arm.commands == []
+
+
+# ------------------------------------------------------------------------- plate policies
+def test_below_cut_executes_a_fallback_grasp_where_nothing_passes_the_cut(sim, planner):
+    """With a cut nothing passes (min_score 1), ``none`` stops at no_grasp and moves nothing;
+    ``below-cut`` executes the best fallback grasp and records it as below the cut."""
+    client = LocalClient(planner)
+    cut = {"num_seeds": 256, "seed": 1, "min_score": 1.0}
+    none = GraspExecutor(sim.as_cell(), client, source="sim", plan_options=cut)
+    res = none.pick()
+    assert res.reason == "no_grasp" and not res.executed and sim.arm.commands == []
+    ex = _executor(sim, client, plate_policy="below-cut")
+    ex.plan_options["min_score"] = 1.0
+    assert ex.plan_options["fallback"] == ex.top_k  # every plan asks for them
+    res = ex.pick()
+    assert res.executed and res.below_cut and not res.looked_again
+    assert res.grasp.score < 1.0
+    assert client.trials[-1][2]["metadata"]["below_cut"] is True
+
+
+def test_look_again_needs_a_camera_that_moves(sim, planner):
+    with pytest.raises(ValueError, match="wrist camera"):
+        _executor(sim, LocalClient(planner), plate_policy="look-again")
+    with pytest.raises(ValueError, match="plate_policy"):
+        _executor(sim, LocalClient(planner), plate_policy="push")
+
+
+def _wrist_cell_with_a_cut_box(y: float):
+    """The sim-wrist cell at home, one box at world y (m) and the cut-refusing executor."""
+    from dataclasses import replace
+
+    from multigrasp.sim.cell import SimCell
+    from multigrasp.sim.scenes import make_scene
+
+    cfg = load_cell("sim-wrist")
+    cell = SimCell(cfg)
+    scene = make_scene(seed=1, num_objects=1, categories=["snack"])
+    pose = np.array(scene.poses[0], np.float64)
+    pose[1, 3] = y  # the view's border at the table is 0.24 m from its centre
+    cell.load(replace(scene, poses=[pose]), seed=1)
+    cell.arm.reset(cfg.arm.home.matrix4())
+    return cell, pose
+
+
+def test_look_again_moves_the_wrist_camera_over_the_object_the_border_cuts(planner):
+    """A box half out of the wrist camera's view and a cut nothing passes: the executor moves
+    the camera parallel to the table until the box is on its axis, plans there and executes
+    that plan's best grasp below the cut."""
+    cell, pose = _wrist_cell_with_a_cut_box(-0.23)  # the side near the arm's base
+    client = LocalClient(planner)
+    plans = []
+    plan = client.plan
+    client.plan = lambda points, **kw: plans.append(kw["camera_pose"]) or plan(points, **kw)
+    ex = _executor(cell, client, plate_policy="look-again")
+    ex.plan_options["min_score"] = 1.0
+    res = ex.pick()
+    names = [m[0] for m in res.motions]
+    assert res.looked_again and names[0] == "look_again" and len(plans) == 2
+    moved = plans[1][:3, 3] - plans[0][:3, 3]
+    assert abs(moved[2]) < 2e-3 and np.linalg.norm(moved) > 0.1  # parallel to the table
+    home = cell.config.arm.home.matrix4()
+    np.testing.assert_allclose(res.motions[0][1][:3, 3] - home[:3, 3], moved,
+                               atol=3e-3)  # the TCP moved as far as the camera  # fmt: skip
+    box = np.linalg.inv(cell.base_in_world) @ pose[:, 3]  # the box centre, base frame
+    assert np.linalg.norm(plans[1][:2, 3] - box[:2]) < 0.05  # now looking down on it
+    assert res.executed and res.below_cut
+    assert client.trials[-1][2]["metadata"]["looked_again"] is True
+
+
+def test_a_second_look_out_of_reach_falls_back_below_the_cut(planner):
+    """On the far side the look's pose is beyond the UR5's reach: nothing moves for it, and
+    the first plan's best grasp below the cut is executed."""
+    cell, _ = _wrist_cell_with_a_cut_box(0.23)
+    client = LocalClient(planner)
+    lines = []
+    ex = _executor(cell, client, plate_policy="look-again", log=lines.append)
+    ex.plan_options["min_score"] = 1.0
+    res = ex.pick()
+    assert any("no second look" in s for s in lines)
+    assert not res.looked_again and "look_again" not in [m[0] for m in res.motions]
+    assert res.executed and res.below_cut

@@ -53,11 +53,12 @@ def test_stage_lists_and_their_timings(planner: Planner, cloud):
         for cc in (True, False)
     }
     head = ["preprocess", "seeds", "representation", "decision"]
-    tail = ["verification", "second_pass", "fallback", "contacts", "frame"]
+    tail = ["verification", "second_pass", "fallback", "contacts", "look_again", "frame"]
     assert names["exploit", True] == [*head, "ranking", "candidates", "collision", *tail]
     assert names["explore", True] == [*head, "candidates", "collision", "verification",
-                                      "contacts", "frame"]  # fmt: skip
-    assert names["exploit", False] == [*head, "ranking", "candidates", "nms", "contacts", "frame"]
+                                      "contacts", "look_again", "frame"]  # fmt: skip
+    assert names["exploit", False] == [*head, "ranking", "candidates", "nms", "contacts",
+                                       "look_again", "frame"]  # fmt: skip
     res = planner.plan(cloud.points, top_k=3, **FAST)
     assert set(res.timing_ms) == set(names["exploit", True]) | {"total"}
     assert res.timing_ms["total"] == pytest.approx(

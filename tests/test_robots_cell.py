@@ -11,10 +11,11 @@ from multigrasp.client.robots.cell import load_cell, shipped_cells
 
 
 def test_shipped_cells_load_and_validate(tmp_path):
-    assert {"sim", "ur5-example", "flexiv-example"} <= set(shipped_cells())
+    assert {"sim", "sim-wrist", "ur5-example", "flexiv-example"} <= set(shipped_cells())
     sim = load_cell("sim")
     assert sim.simulated and sim.arm.kinematics == "ur5"
     assert load_cell("flexiv-example").camera.mount == "wrist"
+    assert load_cell("sim-wrist").simulated and load_cell("sim-wrist").camera.mount == "wrist"
     bad = tmp_path / "bad.yaml"
     bad.write_text(load_cell("ur5-example").to_yaml().replace("camera_to_base", "camera_to_x"))
     with pytest.raises(RobotError, match="invalid cell file"):
@@ -115,6 +116,7 @@ def test_robots_package_imports_light():
     code = (
         "import sys, multigrasp.client.robots as r; r.RobotError; r.Workspace;"
         "from multigrasp.client.robots import cell, executor, inspire, ur5, flexiv, realsense;"
+        "import multigrasp.planning.look_again;"
         "heavy = {'torch', 'open3d', 'mujoco', 'cv2', 'ikpy', 'rtde_control', 'pyrealsense2',"
         " 'serial', 'pymodbus', 'flexivrdk'} & set(sys.modules); print(sorted(heavy))"
     )

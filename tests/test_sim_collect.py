@@ -18,6 +18,7 @@ import trimesh
 from multigrasp.cli import main
 from multigrasp.hands.hand import get_hand
 from multigrasp.models.features import NEIGHBOURS, unpack_neighbourhood
+from multigrasp.planning.response import plan_response
 from multigrasp.sim.clearing import (
     _THREAD_VARS,
     POLICIES,
@@ -373,14 +374,23 @@ def _cloud_with_box(x0: float) -> np.ndarray:
     return np.concatenate([table, top]).astype(np.float32)
 
 
-def test_second_look_moves_the_camera_over_the_object_the_border_cuts():
+def test_look_again_points_a_second_view_at_the_object_the_border_cuts():
+    """An empty plan's ``look_again`` is the cut object points' mean; the camera moved there
+    (parallel to the table, same direction and height) sees the cut part on its axis."""
+    from multigrasp.planning.look_again import look_again_pose
+    from multigrasp.planning.pipeline import Planner
     from multigrasp.sim.camera import look_at
     from multigrasp.sim.clearing import second_look
 
+    planner = Planner(weights_dir=None)
     pose = look_at((0.02, -0.01, 0.6), (0.02, -0.01, 0.0), up=(0.0, 1.0, 0.0))
-    assert second_look(_cloud_with_box(-0.02), pose) is None  # in the middle: nothing cut
+    kw = dict(camera_pose=pose, min_score=1.0, num_seeds=64)  # the cut refuses every grasp
+    middle = planner.plan(_cloud_with_box(-0.02), **kw)
+    assert len(middle.grasps) == 0 and middle.look_again is None  # nothing cut
     cloud = _cloud_with_box(0.24)  # reaches the right edge (tangent 0.5 at 0.55 m)
-    moved = second_look(cloud, pose)
+    res = planner.plan(cloud, **kw)
+    assert res.look_again is not None and res.counts["border_cut_points"] >= 4
+    moved = second_look(res, pose)
     assert moved is not None
     np.testing.assert_allclose(moved[:3, :3], pose[:3, :3])  # the same view direction
     assert moved[2, 3] == pytest.approx(pose[2, 3])  # at the same height, moved sideways
@@ -388,6 +398,25 @@ def test_second_look_moves_the_camera_over_the_object_the_border_cuts():
     world = pose[:3, :3] @ edge + pose[:3, 3]
     seen = np.linalg.inv(moved) @ np.append(world, 1.0)  # the cut part, from the new pose
     assert np.hypot(seen[0], seen[1]) < 0.02  # near the new optical axis
+    # in the world frame the response carries the same point, mapped through camera_pose
+    body = plan_response(planner.plan(cloud, frame="world", **kw))
+    assert body["look_again"]["frame"] == "world"
+    np.testing.assert_allclose(body["look_again"]["position"],
+                               pose[:3, :3] @ res.look_again + pose[:3, 3], atol=1e-5)  # fmt: skip
+    assert "border_cut_points" in {d["code"] for d in body["diagnostics"]}
+    assert body["look_again"]["cut_points"] == res.counts["border_cut_points"]
+    from multigrasp.service import schemas
+
+    schemas.PlanResponse.model_validate(body)
+    assert plan_response(middle)["look_again"] is None
+    # a tilted camera: the axis meets the point at the point's height; a level one never does
+    tilt = look_at((0.3, -0.2, 0.5), (0.0, 0.0, 0.0), up=(0.0, 0.0, 1.0))
+    p = np.array([0.1, 0.05, 0.03])
+    m = look_again_pose(tilt, p)
+    eye, axis = m[:3, 3], m[:3, 2]
+    np.testing.assert_allclose(eye + axis * (p[2] - eye[2]) / axis[2], p, atol=1e-9)
+    level = look_at((0.0, 0.0, 0.3), (1.0, 0.0, 0.3), up=(0.0, 0.0, 1.0))
+    assert look_again_pose(level, p) is None
 
 
 def test_look_again_executes_from_below_the_cut_and_reports_it():

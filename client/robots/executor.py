@@ -15,6 +15,16 @@ are skipped for the next-ranked one. Every step has a timeout (on the cell's clo
 exception stops the arm and opens the hand before it propagates. ``dry_run`` prints each motion
 and sends none; ``confirm`` (a callable) is asked once before the first motion.
 
+Plate policies (``plate_policy``, docs/robots.md): what a cycle does when no grasp passes the
+confidence cut. ``none`` stops there (``no_grasp``); ``below-cut`` asks every plan for
+fallback grasps and executes the best one that passes the checks (marked ``below_cut`` in the
+trial: the data the model lacks there); ``look-again`` (a wrist camera) first moves the camera
+parallel to the table over the object the image border cuts (the plan's ``look_again``,
+``planning.look_again.look_again_pose``), captures and plans again, and executes that plan's
+best grasp above the cut or, with none, its best below; where the border cuts nothing it does
+what ``below-cut`` does. These are the simulator's measured plate policies (``sim bench
+--fallback``), step for step.
+
 Judging from the hand's feedback: a finger that was told to close and stopped by the force
 limit (STATUS 3), or rests with a force of at least a tenth of the limit (FORCE_ACT), is on
 the object; the grasp holds when at least two closing actuators are (one when only one closes).
@@ -41,7 +51,10 @@ from .errors import (
     WorkspaceError,
 )
 
-__all__ = ["GraspExecutor", "PickResult", "judge_grasp"]
+__all__ = ["PLATE_POLICIES", "GraspExecutor", "PickResult", "judge_grasp"]
+
+#: What a cycle does when no grasp passes the confidence cut (module docstring).
+PLATE_POLICIES = ("none", "below-cut", "look-again")
 
 OPEN = [1000] * 6
 _CLOSING_UNITS = 50  # an actuator whose grasp target is this far below its pre-shape closes
@@ -86,7 +99,10 @@ class PickResult:
         trial_id: the stored trial's id ("" if none).
         truth: what the ``truth`` hook reported per step (simulator only).
         steps: [(step, seconds on the cell's clock)]; motions: [(step, (4, 4) target)].
-        plan_ms: planning round trip (wall clock); error: the exception text.
+        plan_ms: planning round trip (wall clock), both plans of a second look; error: the
+            exception text.
+        below_cut: the grasp came from the plan's fallback grasps (``plate_policy``).
+        looked_again: the camera moved for a second look before the grasp was chosen.
     """
 
     executed: bool
@@ -102,6 +118,8 @@ class PickResult:
     motions: list = field(default_factory=list)
     plan_ms: float = 0.0
     error: str = ""
+    below_cut: bool = False
+    looked_again: bool = False
 
 
 class _Aborted(RobotError):
@@ -121,6 +139,8 @@ class GraspExecutor:
         truth: simulator hook ``truth(step) -> value`` at ``lifted`` and ``placed``; its
             ``placed`` value (bool) becomes the label.
         top_k, plan_options: what ``client.plan`` gets (num_seeds, seed, min_score, mode…).
+        plate_policy: ``PLATE_POLICIES`` (module docstring); ``look-again`` needs
+            ``camera.mount: wrist``.
         log: where progress lines go.
     """
 
@@ -135,6 +155,7 @@ class GraspExecutor:
         truth: Callable[[str], Any] | None = None,
         top_k: int = 5,
         plan_options: dict | None = None,
+        plate_policy: str = "none",
         run_id: str | None = None,
         log: Callable[[str], None] | None = None,
     ):
@@ -146,6 +167,14 @@ class GraspExecutor:
         self.source, self.dry_run = source, dry_run
         self.confirm, self.truth = confirm, truth
         self.top_k, self.plan_options = int(top_k), dict(plan_options or {})
+        if plate_policy not in PLATE_POLICIES:
+            raise ValueError(f"plate_policy must be one of {PLATE_POLICIES}")
+        if plate_policy == "look-again" and self.config.camera.mount != "wrist":
+            raise ValueError("plate policy look-again moves the camera: it needs a wrist camera "
+                             "(camera.mount: wrist)")  # fmt: skip
+        if plate_policy != "none":  # the grasps below the cut come with every plan
+            self.plan_options.setdefault("fallback", self.top_k)
+        self.plate_policy = plate_policy
         self.run_id = run_id or uuid.uuid4().hex[:8]
         self.log = log or (lambda s: None)
         self.hand_model = get_hand(self.config.hand.profile)
@@ -253,18 +282,23 @@ class GraspExecutor:
     def pick(self, label: str | None = None) -> PickResult:
         """One attempt; returns its ``PickResult`` (after recording the trial). Safety stops
         and operator aborts propagate after the arm stopped and the hand opened."""
-        cfg, cell = self.config, self.cell
         self.attempts += 1
         self.home_joints()
-        t_plan = time.perf_counter()
-        frame = cell.camera.capture()
-        flange = cell.arm.flange_pose() if cfg.camera.mount == "wrist" else None
-        cam = cfg.camera_pose(flange)
-        gs = self.client.plan(frame.points, hand=cfg.hand.profile, top_k=self.top_k,
-                              camera_pose=cam, **self.plan_options)  # fmt: skip
-        plan_ms = (time.perf_counter() - t_plan) * 1000.0
+        res = PickResult(False, False, "no_grasp")
+        self.last = res  # what a caller catching a safety stop inspects
+        gs, cam = self._plan(res)
+        below = len(gs) == 0 and self.plate_policy != "none"
+        if below and self.plate_policy == "look-again" and gs.look_again is not None:
+            moved, second = self._guarded(res, label, lambda: self._look_again(res, gs, cam))
+            if not moved:
+                return res  # the move failed: the arm stopped, the hand opened
+            if second is not None:
+                (gs, cam), res.looked_again = second, True
+        if below and len(gs) == 0 and gs.fallback is not None:
+            gs, res.below_cut = gs.fallback, True
         if len(gs) == 0:
-            return PickResult(False, False, "no_grasp", plan_ms=plan_ms)
+            self._home_after_look(res)
+            return res
         skipped: dict[str, int] = {}
         chosen = None
         for rank, g in enumerate(gs):
@@ -278,20 +312,43 @@ class GraspExecutor:
                 continue
             chosen = (rank, g, targets)
             break
+        res.skipped = skipped
         if chosen is None:
-            reason = "unreachable" if skipped.get("unreachable") else "outside_workspace"
+            res.reason = "unreachable" if skipped.get("unreachable") else "outside_workspace"
             self.log(f"no grasp passes the checks ({skipped})")
-            return PickResult(False, False, reason, skipped=skipped, plan_ms=plan_ms)
+            self._home_after_look(res)
+            return res
         rank, g, targets = chosen
-        res = PickResult(not self.dry_run, False, "dry_run" if self.dry_run else "ok", grasp=g,
-                         rank=rank, skipped=skipped, plan_ms=plan_ms)  # fmt: skip
-        self.last = res  # what a caller catching a safety stop inspects
+        res.executed, res.reason = not self.dry_run, "dry_run" if self.dry_run else "ok"
+        res.grasp, res.rank = g, rank
         self._confirm_once(
             f"first motion: pre-grasp at {np.round(targets['pregrasp'][:3, 3], 3).tolist()} m "
             f"(base), {g.grasp_type} grasp"
         )
+        if self._guarded(res, label, lambda: self._execute(res, g, targets))[0]:
+            self._record(res, label)
+        return res
+
+    def _plan(self, res: PickResult) -> tuple[Any, np.ndarray]:
+        """Capture and plan from where the camera is: (GraspSet, (4,4) camera → base)."""
+        cfg, cell = self.config, self.cell
+        t_plan = time.perf_counter()
+        frame = cell.camera.capture()
+        flange = cell.arm.flange_pose() if cfg.camera.mount == "wrist" else None
+        cam = cfg.camera_pose(flange)
+        gs = self.client.plan(frame.points, hand=cfg.hand.profile, top_k=self.top_k,
+                              camera_pose=cam, **self.plan_options)  # fmt: skip
+        res.plan_ms += (time.perf_counter() - t_plan) * 1000.0
+        return gs, cam
+
+    def _guarded(
+        self, res: PickResult, label: str | None, motion: Callable[[], Any]
+    ) -> tuple[bool, Any]:
+        """(True, ``motion()``'s value); on a failure the arm stops and the hand opens
+        (``_recover``): a timeout or robot error gives (False, None) after recording the
+        attempt, a safety stop, an operator abort or anything else propagates after recording."""
         try:
-            self._execute(res, g, targets)
+            return True, motion()
         except (SafetyStopError, _Aborted) as exc:
             self._recover(res, exc, "safety_stop")
             self._record(res, label)
@@ -305,7 +362,45 @@ class GraspExecutor:
             self._record(res, label)
             raise
         self._record(res, label)
-        return res
+        return False, None
+
+    def look_again_target(self, gs: Any, cam: np.ndarray) -> np.ndarray:
+        """(4,4) TCP target (base) of a second look at ``gs.look_again``: the TCP moved as
+        far as the camera must (parallel to the table, ``look_again_pose``), after the
+        workspace and reach checks (WorkspaceError, UnreachableError)."""
+        from multigrasp.planning.look_again import look_again_pose
+
+        point = np.asarray(gs.look_again, np.float64)
+        if gs.frame == "camera":
+            point = cam[:3, :3] @ point + cam[:3, 3]
+        moved = look_again_pose(cam, point)
+        if moved is None:
+            raise UnreachableError("the camera looks parallel to the table: no second look")
+        T = np.asarray(self.cell.arm.pose(), np.float64).copy()
+        T[:3, 3] += moved[:3, 3] - cam[:3, 3]
+        self.workspace.check(T, "look_again")
+        self.kinematics.inverse(T, self._q_home)
+        return T
+
+    def _look_again(self, res: PickResult, gs: Any, cam: np.ndarray) -> Any:
+        """Move for a second look and plan there: (GraspSet, camera pose), or None when the
+        look's target fails a check (nothing moved; the first plan's grasps stay)."""
+        try:
+            T = self.look_again_target(gs, cam)
+        except (WorkspaceError, UnreachableError) as exc:
+            self.log(f"no second look: {exc}")
+            return None
+        self._confirm_once(f"first motion: a second look from {np.round(T[:3, 3], 3).tolist()} "
+                           "m (base)")  # fmt: skip
+        self._move(res, "look_again", T, self.config.arm.speed)
+        return self._plan(res)
+
+    def _home_after_look(self, res: PickResult) -> None:
+        """Back to the observation pose after a second look that led to no grasp."""
+        if res.looked_again:
+            self._guarded(res, None, lambda: self._move(res, "home",
+                                                        self.config.arm.home.matrix4(),
+                                                        self.config.arm.speed))  # fmt: skip
 
     def _execute(self, res: PickResult, g: Any, t: dict[str, np.ndarray]) -> None:
         cfg = self.config
@@ -401,6 +496,8 @@ class GraspExecutor:
             "rank": res.rank,
             "grasp_type": res.grasp.grasp_type,
             "error": res.error[:300],
+            "below_cut": res.below_cut,
+            "looked_again": res.looked_again,
         }
         if res.truth:
             meta["truth"] = {k: (v if isinstance(v, bool | int | float | str) else str(v))
