@@ -239,3 +239,19 @@ def test_a_second_look_out_of_reach_falls_back_below_the_cut(planner):
     assert any("no second look" in s for s in lines)
     assert not res.looked_again and "look_again" not in [m[0] for m in res.motions]
     assert res.executed and res.below_cut
+
+
+def test_a_second_look_outside_the_workspace_moves_nothing(planner):
+    """The near-side look's TCP target lies outside a workspace box that ends short of it:
+    refused before anything moves, as every other target is."""
+    from dataclasses import replace
+
+    cell, _ = _wrist_cell_with_a_cut_box(-0.23)
+    lines = []
+    ex = _executor(cell, LocalClient(planner), plate_policy="look-again", log=lines.append)
+    ex.plan_options["min_score"] = 1.0
+    ex.home_joints()  # home and drop checked against the cell file's box first
+    ex.workspace = replace(ex.workspace, lo=(0.4, *ex.workspace.lo[1:]))
+    res = ex.pick()
+    assert any("no second look" in s and "look_again" in s for s in lines)
+    assert not res.looked_again and "look_again" not in [m[0] for m in res.motions]

@@ -367,7 +367,8 @@ class GraspExecutor:
     def look_again_target(self, gs: Any, cam: np.ndarray) -> np.ndarray:
         """(4,4) TCP target (base) of a second look at ``gs.look_again``: the TCP moved as
         far as the camera must (parallel to the table, ``look_again_pose``), after the
-        workspace and reach checks (WorkspaceError, UnreachableError)."""
+        workspace, hand-clearance and reach checks (WorkspaceError, UnreachableError). The
+        move is a translation at the observation height; the scene below is not checked."""
         from multigrasp.planning.look_again import look_again_pose
 
         point = np.asarray(gs.look_again, np.float64)
@@ -379,6 +380,8 @@ class GraspExecutor:
         T = np.asarray(self.cell.arm.pose(), np.float64).copy()
         T[:3, 3] += moved[:3, 3] - cam[:3, 3]
         self.workspace.check(T, "look_again")
+        # the hand hangs below the camera, open as a cycle leaves it: in the box, off the table
+        self._check_hand(T, np.asarray(self.hand_model.chain.open, np.float64), "look_again")
         self.kinematics.inverse(T, self._q_home)
         return T
 

@@ -3,7 +3,9 @@
 # the flange axis. The arm's home pose is the observation pose: from it the camera looks
 # straight down on the table centre from 0.62 m, as high as the stand camera of `sim`. A camera
 # that moves can look again where the image border cuts an object
-# (`cell run --plate-policy look-again`). Poses in the arm's base frame (m, rad); table top z = 0.
+# (`cell run --plate-policy look-again`). The simulated camera does not see the hand; on a real
+# cell mount it so that the fingers stay out of the view, or crop them with a workspace.
+# Poses in the arm's base frame (m, rad); table top z = 0.
 name: sim-wrist
 description: simulated UR5 + Inspire RH56 + wrist-mounted D415 (MuJoCo)
 arm:
