@@ -434,9 +434,7 @@ class SimCamera:
         live = np.flatnonzero(~w.removed)
         poses = w.object_poses()
         s = w.scene
-        cfg = cell.config
-        flange = cell.arm.flange_pose() if cfg.camera.mount == "wrist" else None
-        cam_world = cell.world_pose(cfg.camera_pose(flange))
+        cam_world = cell.world_pose(cell.config.camera_pose_now(cell.arm))
         cam = DepthCamera(pose=cam_world, **SIM_STREAM)
         scene = Scene([s.objects[i] for i in live], [poses[i] for i in live], s.table, cam, s.seed)
         cloud = scene.render(np.random.default_rng(cell.rng.integers(2**32)))

@@ -255,6 +255,11 @@ class CellConfig(BaseModel):
             raise ValueError("a wrist camera's pose needs the arm's flange pose")
         return np.asarray(flange_pose, np.float64) @ t.camera_to_flange.matrix4()
 
+    def camera_pose_now(self, arm: Any) -> np.ndarray:
+        """(4, 4) camera → base where the camera is now: fixed, or through ``arm``'s flange
+        pose (``arm.flange_pose()``, read only for a wrist camera)."""
+        return self.camera_pose(arm.flange_pose() if self.camera.mount == "wrist" else None)
+
     def workspace(self):
         from .base import Workspace
 

@@ -334,8 +334,7 @@ class GraspExecutor:
         cfg, cell = self.config, self.cell
         t_plan = time.perf_counter()
         frame = cell.camera.capture()
-        flange = cell.arm.flange_pose() if cfg.camera.mount == "wrist" else None
-        cam = cfg.camera_pose(flange)
+        cam = cfg.camera_pose_now(cell.arm)
         gs = self.client.plan(frame.points, hand=cfg.hand.profile, top_k=self.top_k,
                               camera_pose=cam, **self.plan_options)  # fmt: skip
         res.plan_ms += (time.perf_counter() - t_plan) * 1000.0
@@ -401,9 +400,8 @@ class GraspExecutor:
     def _home_after_look(self, res: PickResult) -> None:
         """Back to the observation pose after a second look that led to no grasp."""
         if res.looked_again:
-            self._guarded(res, None, lambda: self._move(res, "home",
-                                                        self.config.arm.home.matrix4(),
-                                                        self.config.arm.speed))  # fmt: skip
+            a = self.config.arm
+            self._guarded(res, None, lambda: self._move(res, "home", a.home.matrix4(), a.speed))
 
     def _execute(self, res: PickResult, g: Any, t: dict[str, np.ndarray]) -> None:
         cfg = self.config
